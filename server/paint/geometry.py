@@ -1,0 +1,116 @@
+"""Angle conventions shared by every part (DESIGN.md section 2).
+
+Unit vectors N (normal), V (to viewer), L (to light) in one space.
+
+    theta   = acos(N.V)          in [0, 90] deg     angle normal-viewer
+    theta_i = acos(N.L)                              angle normal-light
+    R_L     = 2 (N.L) N - L                          light's specular direction
+    alpha   = acos(R_L.V)        in [0, 180] deg    angle specular-viewer
+    H       = normalize(L + V)
+    theta_h = acos(N.H),  theta_d = acos(L.H)        Rusinkiewicz 1998
+
+Measurement geometry (ASTM E2194): incidence ``i`` from the normal, aspecular ``as`` from the
+specular direction, positive toward the illuminator; in the plane of illumination the viewer is
+at r = i - as from the normal (negative: the illumination side), so theta = |i - as|,
+alpha = |as|, theta_h = |as|/2, theta_d = |i - as/2|.
+
+Every function takes and returns degrees and broadcasts over leading axes; every dot product is
+clamped before acos, so no input direction gives NaN.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+def _normalize(v: np.ndarray) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float64)
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.divide(v, n, out=np.zeros_like(v), where=n > 0)
+
+
+def _acos_deg(x: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arccos(np.clip(x, -1.0, 1.0)))
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.sum(a * b, axis=-1)
+
+
+class Angles(NamedTuple):
+    """All angles of one (N, V, L) configuration, degrees."""
+
+    theta: np.ndarray
+    theta_i: np.ndarray
+    alpha: np.ndarray
+    theta_h: np.ndarray
+    theta_d: np.ndarray
+
+
+def angles_from_vectors(N: np.ndarray, V: np.ndarray, L: np.ndarray) -> Angles:
+    """Angles of DESIGN section 2 from (not necessarily unit) vectors, shape (..., 3)."""
+    N, V, L = _normalize(N), _normalize(V), _normalize(L)
+    NoV = _dot(N, V)
+    NoL = _dot(N, L)
+    R_L = 2.0 * NoL[..., None] * N - L
+    H = _normalize(L + V)
+    # L = -V makes H undefined; the limit of any approach to it has theta_d = 90 deg, and
+    # theta_h = 90 deg is the value a grazing pair gives, so use the normal-orthogonal limit.
+    degenerate = np.linalg.norm(L + V, axis=-1) < 1e-12
+    return Angles(
+        theta=_acos_deg(NoV),
+        theta_i=_acos_deg(NoL),
+        alpha=_acos_deg(_dot(R_L, V)),
+        theta_h=np.where(degenerate, 90.0, _acos_deg(_dot(N, H))),
+        theta_d=np.where(degenerate, 90.0, _acos_deg(_dot(L, H))),
+    )
+
+
+def inplane_angles(incidence: np.ndarray, aspecular: np.ndarray) -> Angles:
+    """Angles of an in-plane instrument geometry (closed form of DESIGN section 2)."""
+    i = np.asarray(incidence, dtype=np.float64)
+    a = np.asarray(aspecular, dtype=np.float64)
+    r = i - a
+    return Angles(
+        theta=np.abs(r),
+        theta_i=np.abs(i) + 0.0 * a,
+        alpha=np.abs(a),
+        theta_h=np.abs(a) / 2.0,
+        theta_d=np.abs(i - a / 2.0),
+    )
+
+
+def instrument_vectors(
+    incidence: np.ndarray, aspecular: np.ndarray, azimuth: np.ndarray | float = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N, V, L) unit vectors of an instrument geometry in the sample frame (N = +z).
+
+    The light lies in the x-z plane on the -x side at ``incidence`` from the normal, so its
+    specular direction S is on the +x side. The viewer is ``aspecular`` away from S. For
+    azimuth 0 it is rotated in the plane of illumination toward the illuminator (r = i - as);
+    a nonzero azimuth turns that offset about S, out of the plane (X-Rite MA-T12 convention:
+    the detector lies on a cone of half-angle ``aspecular`` around the specular direction).
+    """
+    i = np.radians(np.asarray(incidence, dtype=np.float64))
+    a = np.radians(np.asarray(aspecular, dtype=np.float64))
+    phi = np.radians(np.asarray(azimuth, dtype=np.float64))
+    i, a, phi = np.broadcast_arrays(i, a, phi)
+    zeros, ones = np.zeros_like(i), np.ones_like(i)
+    N = np.stack([zeros, zeros, ones], axis=-1)
+    L = np.stack([-np.sin(i), zeros, np.cos(i)], axis=-1)
+    S = np.stack([np.sin(i), zeros, np.cos(i)], axis=-1)
+    # toward the illuminator in the plane: the direction of decreasing polar angle r
+    T = np.stack([-np.cos(i), zeros, np.sin(i)], axis=-1)
+    B = np.stack([zeros, ones, zeros], axis=-1)
+    offset = np.cos(phi)[..., None] * T + np.sin(phi)[..., None] * B
+    V = np.cos(a)[..., None] * S + np.sin(a)[..., None] * offset
+    return N, _normalize(V), L
+
+
+def reciprocal_inplane(theta_h: np.ndarray, theta_d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The in-plane (incidence, aspecular) with the given (theta_h, theta_d), aspecular >= 0."""
+    th = np.asarray(theta_h, dtype=np.float64)
+    td = np.asarray(theta_d, dtype=np.float64)
+    return td + th, 2.0 * th
