@@ -1,0 +1,27 @@
+"""Benchmarks: ``python -m server bench render`` and ``python -m server bench stream``.
+
+Benchmarks are commands, never timed assertions in tests. Each prints a table, writes JSON under
+``docs/results/`` and names the machine (CPU, GL renderer) beside every figure.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+BENCHES = {
+    "render": "server.bench.render",
+    "stream": "server.bench.stream",
+}
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser("bench", help="run a benchmark and write docs/results/*.json")
+    sub = parser.add_subparsers(dest="bench", metavar="BENCH")
+    sub.required = True
+    for name, module in BENCHES.items():
+        try:
+            importlib.import_module(module).add_parser(sub)
+        except ModuleNotFoundError as exc:
+            if exc.name != module:
+                raise
+            sub.add_parser(name, help="(not available in this build)")
