@@ -1,0 +1,1 @@
+"""Mesh making and loading behind ``server.render.mesh``: the car generator, file loading, repair."""
