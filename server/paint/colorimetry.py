@@ -24,7 +24,10 @@ from typing import NamedTuple
 import colour
 import numpy as np
 
-SRGB = colour.RGB_COLOURSPACES["sRGB"]
+# Derived (exactly inverse) matrices rather than IEC 61966-2-1's rounded pair: the rounded
+# matrices are not inverses of each other and put ~0.003 ΔE00 into every round trip.
+SRGB = colour.RGB_COLOURSPACES["sRGB"].copy()
+SRGB.use_derived_transformation_matrices(True)
 #: CIE 1964 10 deg D65 chromaticity: the white of measurement files.
 D65_10 = colour.CCS_ILLUMINANTS["CIE 1964 10 Degree Standard Observer"]["D65"]
 #: CIE 1931 2 deg D65 chromaticity: the white of the display and of display-referred ΔE.
