@@ -1,0 +1,204 @@
+"""Load any OBJ, PLY, STL, glTF or GLB file into a :class:`~server.render.mesh.Mesh`.
+
+Steps, each reported in ``Mesh.repairs`` when it changed something:
+
+1. limits (file size, triangle count) and a readable file, else :class:`MeshError`;
+2. every node's world transform applied (trimesh ``force='scene'``), glTF's +Y up kept;
+3. per part: non-finite vertices and degenerate triangles dropped, normals repaired
+   (:mod:`server.render.meshgen.repair`);
+4. the painted region chosen (:mod:`server.render.meshgen.paint_region`);
+5. framed from the painted region: length turned onto Z, scaled to a car length when the file
+   is clearly not in metres, centred on x = z = 0 and put on the ground (min y = 0).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from server.render.mesh import Mesh, MeshError, make_mesh
+from server.render.meshgen.paint_region import choose_painted, part_albedo
+from server.render.meshgen.part import Part
+from server.render.meshgen.repair import clean_part
+
+log = logging.getLogger(__name__)
+
+SUPPORTED_SUFFIXES = (".obj", ".ply", ".stl", ".gltf", ".glb")
+#: A 3M-triangle mesh with float32 positions+normals is ~150 MB of vertex data: beyond that a
+#: frame on llvmpipe takes seconds and an upload may exhaust memory, so refuse it at the edge.
+MAX_FILE_BYTES = 200 * 1024 * 1024
+MAX_TRIANGLES = 3_000_000
+#: Longest horizontal extent, metres, of the painted region taken as "already in metres": a
+#: panel is 0.5 m, a lorry 20 m. Outside, the file is in other units (the Khronos ToyCar is 3.8 cm
+#: long through a 1e-4 node scale; CAD files in mm give ~4500) and is scaled to CAR_LENGTH_M.
+METRES_RANGE_M = (0.5, 50.0)
+#: A mid-size car's length (a VW Passat is 4.77 m, a Golf 4.28 m).
+CAR_LENGTH_M = 4.5
+#: Length is put along Z when the X extent exceeds the Z extent by this factor (5% keeps a
+#: near-square object, e.g. a shader ball, as authored).
+ROTATE_RATIO = 1.05
+
+
+def load_mesh_file(path: Path, paint_part: str | None = None) -> Mesh:
+    """Load, repair, choose the paint and frame a mesh file.
+
+    Parameters
+    ----------
+    path : Path
+        OBJ, PLY, STL, glTF (with its buffers beside it) or GLB.
+    paint_part : str, optional
+        Name of the node, geometry or material that carries the paint (exact, else
+        case-insensitive substring). Default: the names 'paint', 'body', 'carpaint', then a glTF
+        clearcoat texture / factor, then the largest part.
+
+    Raises
+    ------
+    MeshError
+        Missing or unreadable file, unsupported suffix, over the limits, no triangles, all
+        positions non-finite, or ``paint_part`` matching nothing.
+    """
+    _check_file(path)
+    scene = _read_scene(path)
+    parts = _scene_parts(scene, path)
+    n_triangles = sum(len(p.faces) for p in parts)
+    if n_triangles == 0:
+        raise MeshError(path, "has no triangles")
+    if n_triangles > MAX_TRIANGLES:
+        raise MeshError(path, f"has {n_triangles:,} triangles, at most {MAX_TRIANGLES:,}")
+    if not any(np.isfinite(p.positions).all(axis=1).any() for p in parts):
+        raise MeshError(path, "every vertex position is NaN or infinite")
+
+    repairs: list[str] = []
+    parts = [clean_part(p, repairs) for p in parts]
+    parts = [p for p in parts if len(p.faces)]
+    if not parts:
+        raise MeshError(path, "no triangle is left after dropping degenerate and non-finite ones")
+
+    painted, how = choose_painted(parts, path, paint_part)
+    log.info("%s: paint on %s", path, how)
+    albedo = [part_albedo(p) for p in parts]
+
+    positions = np.concatenate([p.positions for p in parts])
+    normals = np.concatenate([p.normals for p in parts])
+    offsets = np.cumsum([0] + [len(p.positions) for p in parts[:-1]])
+    faces = np.concatenate([p.faces + o for p, o in zip(parts, offsets)])
+    paint = np.concatenate(painted)
+    has_uv = all(p.uvs is not None for p in parts)
+    uvs = np.concatenate([p.uvs for p in parts]) if has_uv else None
+
+    positions, normals = _frame(positions, normals, paint > 0.5, repairs)
+    for note in repairs:
+        log.info("%s: %s", path, note)
+    return make_mesh(
+        path.stem, positions, normals, faces, painted=paint, base_colour=np.concatenate(albedo), uvs=uvs,
+        repairs=tuple(repairs),
+    )
+
+
+def _check_file(path: Path) -> None:
+    if path.suffix.lower() not in SUPPORTED_SUFFIXES:
+        raise MeshError(path, f"unsupported suffix '{path.suffix}'; use one of {', '.join(SUPPORTED_SUFFIXES)}")
+    if not path.is_file():
+        raise MeshError(path, "no such file")
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise MeshError(path, f"{size:,} bytes, at most {MAX_FILE_BYTES:,}")
+    if size == 0:
+        raise MeshError(path, "is empty (0 bytes)")
+
+
+def _read_scene(path: Path):
+    import trimesh
+
+    try:
+        # process=False keeps the file's vertices and normals as written: repair is ours to report.
+        scene = trimesh.load(str(path), force="scene", process=False)
+    except Exception as exc:  # trimesh raises many types (ValueError, KeyError, struct.error...)
+        raise MeshError(path, f"cannot be read as {path.suffix.lstrip('.').upper()}: {type(exc).__name__}: {exc}") from None
+    return scene
+
+
+def _file_normals(geometry) -> np.ndarray | None:
+    """Vertex normals as the file gave them, or None when it had none.
+
+    trimesh keeps loaded normals in its cache (``vertex_normals`` would silently compute them
+    otherwise), so look there rather than at the property.
+    """
+    cached = geometry._cache.cache.get("vertex_normals")
+    if cached is None or len(cached) != len(geometry.vertices):
+        return None
+    return np.asarray(cached, dtype=np.float64)
+
+
+def _scene_parts(scene, path: Path) -> list[Part]:
+    import trimesh
+
+    parts: list[Part] = []
+    for node in scene.graph.nodes_geometry:
+        transform, geometry_name = scene.graph[node]
+        geometry = scene.geometry[geometry_name]
+        if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0:
+            continue  # point clouds and paths carry nothing to shade
+        transform = np.asarray(transform, dtype=np.float64)
+        vertices = np.asarray(geometry.vertices, dtype=np.float64)
+        positions = vertices @ transform[:3, :3].T + transform[:3, 3]
+        normals = _file_normals(geometry)
+        if normals is not None:
+            # Normals transform by the inverse transpose; renormalised later in repair.
+            with np.errstate(all="ignore"):
+                normals = normals @ np.linalg.inv(transform[:3, :3])
+        if np.linalg.det(transform[:3, :3]) < 0:  # a mirroring node turns the winding over
+            faces = np.asarray(geometry.faces, dtype=np.int64)[:, ::-1]
+        else:
+            faces = np.asarray(geometry.faces, dtype=np.int64)
+        visual = geometry.visual
+        uvs = getattr(visual, "uv", None)
+        material = getattr(visual, "material", None)
+        parts.append(
+            Part(
+                name=str(node), geometry_name=str(geometry_name),
+                material_name=str(getattr(material, "name", "") or ""), positions=positions, normals=normals,
+                faces=faces, uvs=None if uvs is None or len(uvs) != len(vertices) else np.asarray(uvs, np.float64),
+                material=material,
+                vertex_colours=_vertex_colours(visual, len(vertices)),
+                source=path,
+            )
+        )
+    return parts
+
+
+def _vertex_colours(visual, n_vertices: int) -> np.ndarray | None:
+    if getattr(visual, "kind", None) != "vertex":
+        return None
+    colours = np.asarray(visual.vertex_colors)
+    return colours[:, :3] if len(colours) == n_vertices else None
+
+
+def _frame(positions: np.ndarray, normals: np.ndarray, painted: np.ndarray, repairs: list[str]):
+    """Turn, scale and place the mesh from the bounds of its painted region (all if none)."""
+    region = positions[painted] if painted.any() else positions
+    lo, hi = region.min(axis=0), region.max(axis=0)
+    extent = hi - lo
+    if extent[0] > ROTATE_RATIO * extent[2]:
+        # Rotate +90 deg about +Y, (x, y, z) -> (z, y, -x): the length (X) goes onto Z.
+        rotation = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+        positions, normals = positions @ rotation.T, normals @ rotation.T
+        region = positions[painted] if painted.any() else positions
+        lo, hi = region.min(axis=0), region.max(axis=0)
+        extent = hi - lo
+        repairs.append("turned 90 deg about +Y to put the length along Z")
+    length = float(max(extent[0], extent[2]))
+    if length > 0 and not METRES_RANGE_M[0] <= length <= METRES_RANGE_M[1]:
+        scale = CAR_LENGTH_M / length
+        positions = positions * scale
+        lo, hi = lo * scale, hi * scale
+        repairs.append(
+            f"scaled by {scale:.4g}: longest horizontal extent {length:.4g} is outside "
+            f"{METRES_RANGE_M[0]}..{METRES_RANGE_M[1]} m, so the file is not in metres; now {CAR_LENGTH_M} m"
+        )
+    shift = np.array([-(lo[0] + hi[0]) / 2, -lo[1], -(lo[2] + hi[2]) / 2])
+    if np.abs(shift).max() > 1e-6:
+        positions = positions + shift
+    return positions, normals
