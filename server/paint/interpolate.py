@@ -1,0 +1,478 @@
+"""A paint's measurements as a smooth function of the geometry (the colour table's source).
+
+:class:`MeasurementModel` interpolates every sample of a paint over the Rusinkiewicz angles
+(theta_h, theta_d); :class:`ThetaAlphaModel` interpolates the same samples over the paper's
+(theta, alpha). Both return the scene-linear RGB reflectance factor (1.0 = white diffuser).
+
+The interpolant, and why
+------------------------
+Measurements are scattered: one incidence traces a single curve through (theta_h, theta_d), a
+goniometer fills rows of it, out-of-plane geometries land anywhere. The colour of a paint
+depends mostly on the distance from the specular (theta_h, or alpha: the *flop*) and much less
+on theta_d (or theta), which one incidence does not even see. The model is therefore split:
+
+    y(p, s) = clip( T(p) + W(p, s),  y_min, y_max ),   R = exp(y) - EPS_RGB
+
+* ``y = log(R + EPS_RGB)`` per channel: colour varies over decades near the specular, and a
+  log keeps the interpolated R positive. ``EPS_RGB`` (1e-4, L* about 0.1) is the floor; adding it
+  rather than clipping keeps a gamut-mapped zero component exact.
+* ``p`` is the specular-distance coordinate (``sqrt(theta_h / 90)``, resp. ``sqrt(alpha / 180)``,
+  the same square root the table uses), ``s`` the other one (``theta_d / 90``, resp.
+  ``theta / 90``).
+* ``T`` is the *flop curve*: a monotone piecewise-cubic Hermite interpolant (Fritsch & Carlson
+  1980, PCHIP) through the means of the samples grouped by ``p``, with zero slope at its ends and
+  held constant beyond them. It never overshoots its nodes, is C1, and extends the nearest
+  measured value toward the specular and toward grazing: it invents no highlight and no flop
+  the instrument did not see.
+* ``W`` interpolates what ``T`` leaves (the theta_d / theta dependence, out-of-plane samples) with
+  Wendland's compactly supported C2 radial function (Wendland 1995,
+  ``phi(r) = (1 - r)_+^4 (4 r + 1)``), positive definite in 2-D, so the fit is exact at every
+  sample and the linear system is well conditioned. The metric is anisotropic:
+  ``r = |(dp, S_WEIGHT * ds)| / SUPPORT``, so a correction reaches twice as far along theta_d as
+  along theta_h. Being compact, ``W`` returns to exactly 0 away from the data: where only one
+  incidence was measured, the colour away from it along theta_d is the flop curve's, the
+  conservative extrapolation.
+* The clip to each channel's measured range ``[y_min, y_max]`` guarantees no overshoot anywhere
+  (the only place the result is C0 rather than C1).
+
+Thin-plate splines (scipy's RBFInterpolator default) were the alternative: they need a linear
+polynomial term, so they extrapolate linearly along theta_d from a single incidence and
+overshoot into the clip over most of the unmeasured domain; the split above keeps the
+unmeasured regions on measured values.
+
+Duplicated geometries (within :data:`MERGE_TOLERANCE_DEG` in the model's own two angles) are
+merged into their mean; when their colours differ by more than :data:`CONFLICT_DELTA_E` the
+group is recorded in ``.conflicts``. In (theta, alpha) two *different* in-plane geometries
+(r = +-theta about the same alpha) land on one point, so that model has its own conflicts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
+from scipy.linalg import LinAlgError, solve
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
+
+from server.paint import colorimetry
+from server.paint.geometry import angles_from_vectors, instrument_vectors
+from server.paint.schema import PaintFile
+
+#: Floor added before the log, linear RGB. 1e-4 is L* ~0.1, ten times below the darkest paint
+#: at its darkest geometry (a black at 110 deg aspecular is L* ~1).
+EPS_RGB = 1e-4
+#: Two samples closer than this in both model angles are one geometry (degrees). 0.05 deg is
+#: below any instrument's angular tolerance (ASTM E2194 allows +-1 deg) and above float noise.
+MERGE_TOLERANCE_DEG = 0.05
+#: Merged samples that differ by more than this ΔE00 are a conflict. 0.1 is an instrument's
+#: short-term repeatability order (MA-T12: 0.02-0.1); above it the two readings are two colours.
+CONFLICT_DELTA_E = 0.1
+#: Samples whose specular coordinate p differ by less than this share one flop-curve node
+#: (0.02 in sqrt(theta_h/90) is ~2 deg at theta_h = 22.5, 0.3 deg at theta_h = 1).
+TREND_GROUP_DP = 0.02
+#: Weight of the secondary coordinate (theta_d or theta) in the residual metric: < 1 because
+#: colour changes more slowly along it than along the specular distance.
+S_WEIGHT = 0.5
+#: Support radius of the Wendland residual in the weighted metric. 0.35 spans the gap between
+#: the two incidences of an MA-T12 (15 and 45 deg: 0.17 in theta_d/90, 0.08 weighted) several
+#: times, so residuals between measured rows are interpolated, not dropped to the flop curve.
+SUPPORT = 0.35
+#: Beyond this many samples the dense residual solve (n^2 memory) switches to a sparse one.
+MAX_DENSE_SAMPLES = 4000
+
+
+@dataclass(frozen=True)
+class Samples:
+    """The merged sample set of a paint, one entry per distinct geometry.
+
+    Attributes
+    ----------
+    theta, alpha, theta_h, theta_d : ndarray (n,)
+        Angles of DESIGN section 2, degrees (theta, theta_h, theta_d in [0, 90], alpha in [0, 180]).
+    incidence, aspecular, azimuth : ndarray (n,)
+        The instrument geometry of the group's first member, degrees.
+    rgb : ndarray (n, 3)
+        Scene-linear RGB reflectance factor, gamut-mapped (>= 0), of the merged colour.
+    Lab : ndarray (n, 3)
+        Measured CIELAB (merged mean) under the sample's own white ``white``.
+    Lab_mapped : ndarray (n, 3)
+        CIELAB of ``rgb`` under ``white``: the gamut-mapped measurement, what a display can show.
+        Equals ``Lab`` for in-gamut colours.
+    white : ndarray (n, 2)
+        CIE xy of the block's illuminant and observer.
+    names : tuple of str
+        Human-readable geometry of each entry (members joined by '+').
+    count : ndarray (n,) int
+        How many raw samples were merged into each entry.
+    """
+
+    theta: np.ndarray
+    alpha: np.ndarray
+    theta_h: np.ndarray
+    theta_d: np.ndarray
+    incidence: np.ndarray
+    aspecular: np.ndarray
+    azimuth: np.ndarray
+    rgb: np.ndarray
+    Lab: np.ndarray
+    Lab_mapped: np.ndarray
+    white: np.ndarray
+    names: tuple[str, ...]
+    count: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+
+@dataclass(frozen=True)
+class Conflict:
+    """Raw samples that landed on one point of the model's coordinates with different colours.
+
+    ``geometries`` names each member, ``delta_E_2000`` is the largest ΔE00 between two members,
+    ``at`` the point (degrees, in the model's own angles: (theta_h, theta_d) or (theta, alpha)).
+    """
+
+    geometries: tuple[str, ...]
+    delta_E_2000: float
+    at: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class DroppedSample:
+    """A raw sample the model cannot use (viewer at or below the surface), with the reason."""
+
+    geometry: str
+    reason: str
+
+
+# --- sample collection ---------------------------------------------------------------------
+
+
+@dataclass
+class _Raw:
+    incidence: list
+    aspecular: list
+    azimuth: list
+    Lab: list
+    white: list
+    names: list
+
+
+def _collect(paint: PaintFile) -> tuple[_Raw, list[DroppedSample]]:
+    raw = _Raw([], [], [], [], [], [])
+    gonio = paint.measurement.goniometric
+    if gonio is not None:
+        xy = colorimetry.illuminant_xy(gonio.illuminant, gonio.observer)
+        for s in gonio.samples:
+            # ASTM E2194: r = i - as, so the aspecular of a goniometer point is i - r
+            raw.incidence.append(s.incidence)
+            raw.aspecular.append(s.incidence - s.reception)
+            raw.azimuth.append(0.0)
+            raw.Lab.append((s.L, s.a, s.b))
+            raw.white.append(xy)
+            raw.names.append(f"{gonio.instrument} i{s.incidence:g} r{s.reception:g}")
+    for block in paint.measurement.multi_angle:
+        xy = colorimetry.illuminant_xy(block.illuminant, block.observer)
+        for s in block.samples:
+            raw.incidence.append(s.incidence)
+            raw.aspecular.append(s.aspecular)
+            raw.azimuth.append(s.azimuth)
+            raw.Lab.append((s.L, s.a, s.b))
+            raw.white.append(xy)
+            geometry = s.name or (f"{s.incidence:g}as{s.aspecular:g}" + (f"az{s.azimuth:g}" if s.azimuth else ""))
+            raw.names.append(f"{block.instrument} {geometry}")
+    dropped: list[DroppedSample] = []
+    N, V, L = instrument_vectors(np.asarray(raw.incidence), np.asarray(raw.aspecular), np.asarray(raw.azimuth))
+    below = V[:, 2] <= 1e-9
+    for k in np.flatnonzero(below):
+        dropped.append(DroppedSample(raw.names[k], "viewer at or below the surface (N.V <= 0)"))
+    if below.any():
+        keep = np.flatnonzero(~below)
+        raw = _Raw(*[[getattr(raw, f)[k] for k in keep] for f in ("incidence", "aspecular", "azimuth", "Lab", "white", "names")])
+    return raw, dropped
+
+
+def _merge(raw: _Raw, key: Callable[[dict], tuple[np.ndarray, np.ndarray]]) -> tuple[Samples, list[Conflict]]:
+    inc = np.asarray(raw.incidence, dtype=np.float64)
+    asp = np.asarray(raw.aspecular, dtype=np.float64)
+    azi = np.asarray(raw.azimuth, dtype=np.float64)
+    Lab = np.asarray(raw.Lab, dtype=np.float64).reshape(-1, 3)
+    white = np.asarray(raw.white, dtype=np.float64).reshape(-1, 2)
+    N, V, L = instrument_vectors(inc, asp, azi)
+    ang = angles_from_vectors(N, V, L)
+    a, b = key(ang)
+    n = len(inc)
+    pairs = cKDTree(np.column_stack([a, b])).query_pairs(MERGE_TOLERANCE_DEG, p=np.inf, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) else coo_matrix((n, n))
+    n_groups, label = connected_components(graph, directed=False)
+    rgb_raw = np.stack([colorimetry.lab_to_linear_rgb(Lab[k], white[k]) for k in range(n)]) if n else np.zeros((0, 3))
+
+    cols: dict[str, list] = {k: [] for k in ("theta", "alpha", "theta_h", "theta_d", "inc", "asp", "azi", "rgb", "Lab", "white", "names", "count")}
+    conflicts: list[Conflict] = []
+    for g in range(n_groups):
+        members = np.flatnonzero(label == g)
+        first = members[0]
+        same_white = np.allclose(white[members], white[first])
+        if same_white:
+            lab_g = Lab[members].mean(axis=0)
+            rgb_g = colorimetry.lab_to_linear_rgb(lab_g, white[first])
+        else:  # mixed illuminants: average the colour signal, express it under the first white
+            rgb_g = rgb_raw[members].mean(axis=0)
+            lab_g = colorimetry.linear_rgb_to_lab(rgb_g, white[first])
+        if len(members) > 1:
+            lab_m = np.stack([colorimetry.linear_rgb_to_lab(rgb_raw[k], white[first]) for k in members])
+            dE = colorimetry.delta_E_2000(lab_m[:, None, :], lab_m[None, :, :])
+            worst = float(np.max(dE))
+            if worst > CONFLICT_DELTA_E:
+                conflicts.append(Conflict(tuple(raw.names[k] for k in members), worst, (float(a[first]), float(b[first]))))
+        for name, value in (("theta", ang.theta), ("alpha", ang.alpha), ("theta_h", ang.theta_h), ("theta_d", ang.theta_d)):
+            cols[name].append(float(np.mean(value[members])))
+        cols["inc"].append(inc[first])
+        cols["asp"].append(asp[first])
+        cols["azi"].append(azi[first])
+        cols["rgb"].append(rgb_g)
+        cols["Lab"].append(lab_g)
+        cols["white"].append(white[first])
+        cols["names"].append("+".join(raw.names[k] for k in members))
+        cols["count"].append(len(members))
+    rgb = np.asarray(cols["rgb"]).reshape(-1, 3)
+    wht = np.asarray(cols["white"]).reshape(-1, 2)
+    samples = Samples(
+        theta=np.asarray(cols["theta"]),
+        alpha=np.asarray(cols["alpha"]),
+        theta_h=np.asarray(cols["theta_h"]),
+        theta_d=np.asarray(cols["theta_d"]),
+        incidence=np.asarray(cols["inc"]),
+        aspecular=np.asarray(cols["asp"]),
+        azimuth=np.asarray(cols["azi"]),
+        rgb=rgb,
+        Lab=np.asarray(cols["Lab"]).reshape(-1, 3),
+        Lab_mapped=np.stack([colorimetry.linear_rgb_to_lab(rgb[k], wht[k]) for k in range(len(rgb))]) if len(rgb) else np.zeros((0, 3)),
+        white=wht,
+        names=tuple(cols["names"]),
+        count=np.asarray(cols["count"], dtype=int),
+    )
+    return samples, conflicts
+
+
+# --- the interpolant -----------------------------------------------------------------------
+
+
+def _wendland(r: np.ndarray) -> np.ndarray:
+    # Wendland 1995, "Piecewise polynomial, positive definite and compactly supported radial
+    # functions of minimal degree": phi_{3,1}(r) = (1 - r)_+^4 (4 r + 1), C2, PD in R^d, d <= 3.
+    t = np.clip(1.0 - r, 0.0, None)
+    return t**4 * (4.0 * r + 1.0)
+
+
+class _FlopCurve:
+    """T(p): monotone C1 cubic through grouped node means, zero end slopes, constant outside."""
+
+    def __init__(self, p: np.ndarray, y: np.ndarray):
+        order = np.argsort(p, kind="stable")
+        p, y = p[order], y[order]
+        # group consecutive p closer than TREND_GROUP_DP (chained), mean of each group
+        breaks = np.flatnonzero(np.diff(p) > TREND_GROUP_DP) + 1
+        groups = np.split(np.arange(len(p)), breaks)
+        self.nodes = np.array([p[g].mean() for g in groups])
+        values = np.stack([y[g].mean(axis=0) for g in groups])
+        self.lo, self.hi = float(self.nodes[0]), float(self.nodes[-1])
+        if len(self.nodes) == 1:
+            self._spline = None
+            self._const = values[0]
+            return
+        slopes = PchipInterpolator(self.nodes, values, axis=0).derivative()(self.nodes)
+        # zero end slopes keep the Fritsch-Carlson monotonicity conditions and make the
+        # constant extension beyond the measured range C1
+        slopes[0] = 0.0
+        slopes[-1] = 0.0
+        self._spline = CubicHermiteSpline(self.nodes, values, slopes, axis=0)
+
+    def __call__(self, p: np.ndarray) -> np.ndarray:
+        if self._spline is None:
+            return np.broadcast_to(self._const, p.shape + (3,)) + 0.0 * p[..., None]
+        return self._spline(np.clip(p, self.lo, self.hi))
+
+
+class _Residual:
+    """W(p, s): exact Wendland interpolant of the residuals in the weighted metric."""
+
+    def __init__(self, p: np.ndarray, s: np.ndarray, residual: np.ndarray):
+        self.centres = np.column_stack([p, S_WEIGHT * s])
+        self.weights = None
+        if len(p) == 0 or np.max(np.abs(residual)) < 1e-12:
+            return
+        n = len(p)
+        if n <= MAX_DENSE_SAMPLES:
+            K = _wendland(cdist(self.centres, self.centres) / SUPPORT)
+            try:
+                self.weights = solve(K, residual, assume_a="pos")
+            except LinAlgError:  # numerically semidefinite: fall back to a general solve
+                self.weights = solve(K + 1e-10 * np.eye(n), residual)
+        else:
+            from scipy.sparse.linalg import splu
+
+            tree = cKDTree(self.centres)
+            D = tree.sparse_distance_matrix(tree, SUPPORT, output_type="coo_matrix").tocsc()
+            D.data = _wendland(D.data / SUPPORT)
+            D.setdiag(1.0)
+            self.weights = splu(D.tocsc()).solve(residual)
+            self._tree = tree
+
+    def __call__(self, p: np.ndarray, s: np.ndarray) -> np.ndarray:
+        out = np.zeros(p.shape + (3,))
+        if self.weights is None:
+            return out
+        x = np.column_stack([p.ravel(), S_WEIGHT * s.ravel()])
+        flat = out.reshape(-1, 3)
+        if len(self.centres) <= MAX_DENSE_SAMPLES:
+            chunk = max(1, 2_000_000 // len(self.centres))  # ~16 MB of distances a chunk
+            for k in range(0, len(x), chunk):
+                flat[k : k + chunk] = _wendland(cdist(x[k : k + chunk], self.centres) / SUPPORT) @ self.weights
+        else:
+            finite = np.all(np.isfinite(x), axis=1)
+            xt = cKDTree(np.where(finite[:, None], x, 0.0))
+            D = xt.sparse_distance_matrix(self._tree, SUPPORT, output_type="coo_matrix")
+            K = coo_matrix((_wendland(D.data / SUPPORT), (D.row, D.col)), shape=D.shape).tocsr()
+            flat[:] = K @ self.weights
+            flat[~finite] = np.nan
+        return out
+
+
+class _ScatteredModel:
+    """Shared machinery: merged samples -> clip(T(p) + W(p, s)) in log RGB."""
+
+    #: the model's own two angles, named as in ``reflectance``
+    angle_names: tuple[str, str]
+
+    def __init__(self, samples: Samples, conflicts: list[Conflict], dropped: list[DroppedSample], paint: PaintFile | None):
+        if len(samples) == 0:
+            raise ValueError("measurement: no usable sample (every viewer is at or below the surface)")
+        self.samples = samples
+        self.conflicts = tuple(conflicts)
+        self.dropped = tuple(dropped)
+        self.paint = paint
+        a, b = self._own_angles(samples)
+        p, s = self._ps(a, b)
+        y = np.log(samples.rgb + EPS_RGB)
+        self._y_lo, self._y_hi = y.min(axis=0), y.max(axis=0)
+        self._trend = _FlopCurve(p, y)
+        self._residual = _Residual(p, s, y - self._trend(p))
+
+    @classmethod
+    def from_paint(cls, paint: PaintFile):
+        """Build the model from every sample of a validated paint."""
+        raw, dropped = _collect(paint)
+        samples, conflicts = _merge(raw, cls._key)
+        return cls(samples, conflicts, dropped, paint)
+
+    # subclass hooks ----------------------------------------------------------------------
+    @staticmethod
+    def _key(ang) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def _own_angles(self, samples: Samples) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    @staticmethod
+    def _ps(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    # evaluation --------------------------------------------------------------------------
+    def _evaluate(self, a, b) -> np.ndarray:
+        a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+        p, s = self._ps(a, b)
+        y = self._trend(p) + self._residual(p, s)
+        y = np.clip(y, self._y_lo, self._y_hi)  # np.clip keeps NaN: a NaN angle gives NaN
+        return np.maximum(np.exp(y) - EPS_RGB, 0.0)
+
+    def lab(self, a, b, illuminant: np.ndarray = colorimetry.D65_10) -> np.ndarray:
+        """CIELAB (under ``illuminant``, default D65 / 10 deg) of :meth:`reflectance`."""
+        return colorimetry.linear_rgb_to_lab(self._evaluate(a, b), illuminant)
+
+
+class MeasurementModel(_ScatteredModel):
+    """A paint's samples interpolated over (theta_h, theta_d); see the module docstring.
+
+    Attributes
+    ----------
+    samples : Samples
+        The merged sample set.
+    conflicts : tuple of Conflict
+        Duplicated geometries whose colours differ by more than CONFLICT_DELTA_E.
+    dropped : tuple of DroppedSample
+        Raw samples that could not be used, with the reason.
+    """
+
+    angle_names = ("theta_h", "theta_d")
+
+    @staticmethod
+    def _key(ang):
+        return ang.theta_h, ang.theta_d
+
+    def _own_angles(self, samples):
+        return samples.theta_h, samples.theta_d
+
+    @staticmethod
+    def _ps(theta_h, theta_d):
+        return np.sqrt(np.clip(theta_h, 0.0, 90.0) / 90.0), np.clip(theta_d, 0.0, 90.0) / 90.0
+
+    def reflectance(self, theta_h_deg, theta_d_deg) -> np.ndarray:
+        """Scene-linear RGB reflectance factor at (theta_h, theta_d).
+
+        Parameters
+        ----------
+        theta_h_deg, theta_d_deg : array_like
+            Half-vector angles, degrees; broadcast together; clipped to [0, 90].
+
+        Returns
+        -------
+        ndarray, shape (..., 3), float64
+            Linear RGB >= 0 (1.0 = white diffuser), within each channel's measured range.
+            NaN only where an input is NaN.
+        """
+        return self._evaluate(theta_h_deg, theta_d_deg)
+
+
+class ThetaAlphaModel(_ScatteredModel):
+    """The same samples interpolated over the paper's (theta, alpha), for the 'ta' table.
+
+    Two different in-plane geometries with one (theta, alpha) (viewer at +-theta about the same
+    specular distance) are merged and, when their colours differ, listed in ``.conflicts``.
+    """
+
+    angle_names = ("theta", "alpha")
+
+    @staticmethod
+    def _key(ang):
+        return ang.theta, ang.alpha
+
+    def _own_angles(self, samples):
+        return samples.theta, samples.alpha
+
+    @staticmethod
+    def _ps(theta, alpha):
+        # p: specular distance sqrt(alpha / 180) (the table's v), s: theta / 90 (the table's u)
+        return np.sqrt(np.clip(alpha, 0.0, 180.0) / 180.0), np.clip(theta, 0.0, 90.0) / 90.0
+
+    def reflectance(self, theta_deg, alpha_deg) -> np.ndarray:
+        """Scene-linear RGB reflectance factor at (theta, alpha).
+
+        Parameters
+        ----------
+        theta_deg : array_like
+            Normal-viewer angle, degrees, clipped to [0, 90].
+        alpha_deg : array_like
+            Specular-viewer angle, degrees, clipped to [0, 180].
+
+        Returns
+        -------
+        ndarray, shape (..., 3), float64
+            Linear RGB >= 0 within each channel's measured range; NaN only for NaN input.
+        """
+        return self._evaluate(theta_deg, alpha_deg)

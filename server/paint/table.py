@@ -1,0 +1,272 @@
+"""The colour table: a paint's reflectance factor baked into an (N, N, 3) float16 texture.
+
+Coordinates (docs/architecture.md, 'Colour table texture coordinates'): row index = v, column
+index = u; a coordinate c in [0, 1] is texture coordinate (c (N - 1) + 0.5) / N, so c = 0 and
+c = 1 are texel centres and texel (row j, column i) holds the colour at u = i / (N - 1),
+v = j / (N - 1).
+
+==========  ===========================  ==============================  ======================
+name        u (column)                   v (row)                         source model
+==========  ===========================  ==============================  ======================
+``hd``      sqrt(theta_h / 90 deg)       theta_d / 90 deg                MeasurementModel
+``ta``      theta / 90 deg               sqrt(alpha / 180 deg)           ThetaAlphaModel
+==========  ===========================  ==============================  ======================
+
+:meth:`ColourTable.lookup` does what GL's ``texture()`` does with ``GL_LINEAR`` filtering and
+``GL_CLAMP_TO_EDGE`` on the float16 data, so a test can check the GPU path against it (GL
+hardware quantises the bilinear weights, typically to 8 bits; this uses them exactly).
+
+Default resolution
+------------------
+:data:`DEFAULT_RESOLUTION` = 256. Measured on the built-in and synthetic paints (2-core CPU,
+llvmpipe machine, see ``python -m server paint show ID``): the reproduction residual at the
+measured geometries is already far inside the mean 0.3 / max 1.0 ΔE00 budget at 128 and
+drops further at 256 for goniometric tables measured in 1 degree steps through the
+specular (where L* changes by hundreds within a few degrees); 256^2 x 3 x 2 bytes = 384 KiB a
+paint and a sub-second bake. 512 (the paper's size) costs four times the memory and bake time
+for no visible change; see docs/paint-format.md for the figures.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from server.paint import colorimetry
+from server.paint.interpolate import Conflict, MeasurementModel, Samples, ThetaAlphaModel, _ScatteredModel
+from server.paint.schema import PaintFile
+
+DEFAULT_RESOLUTION = 256
+MIN_RESOLUTION, MAX_RESOLUTION = 32, 1024
+#: Rows of the table evaluated at once: bounds a 1024^2 build to ~64k points a chunk.
+_ROWS_PER_CHUNK_POINTS = 65_536
+
+
+class Parametrisation(NamedTuple):
+    """One way to lay a table out: angles <-> (u, v) in [0, 1], and the model to fill it."""
+
+    name: str
+    description: str
+    model: type[_ScatteredModel]
+    #: (first, second model angle, degrees) -> (u, v)
+    to_uv: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+    #: (u, v) -> (first, second model angle, degrees)
+    from_uv: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+    #: names of the two model angles, in the order to_uv takes them
+    angles: tuple[str, str]
+
+
+def _hd_to_uv(theta_h, theta_d):
+    return np.sqrt(np.clip(theta_h, 0.0, 90.0) / 90.0), np.clip(theta_d, 0.0, 90.0) / 90.0
+
+
+def _hd_from_uv(u, v):
+    return 90.0 * np.square(u), 90.0 * v
+
+
+def _ta_to_uv(theta, alpha):
+    return np.clip(theta, 0.0, 90.0) / 90.0, np.sqrt(np.clip(alpha, 0.0, 180.0) / 180.0)
+
+
+def _ta_from_uv(u, v):
+    return 90.0 * u, 180.0 * np.square(v)
+
+
+PARAMETRISATIONS: dict[str, Parametrisation] = {
+    "hd": Parametrisation("hd", "Rusinkiewicz (theta_h, theta_d), AxF CarPaint2", MeasurementModel, _hd_to_uv, _hd_from_uv, ("theta_h", "theta_d")),
+    "ta": Parametrisation("ta", "the paper's (theta, alpha)", ThetaAlphaModel, _ta_to_uv, _ta_from_uv, ("theta", "alpha")),
+}
+
+
+def validate_parametrisation(name: str) -> Parametrisation:
+    """The registered parametrisation ``name``; a ValueError lists the valid names."""
+    try:
+        return PARAMETRISATIONS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"parametrisation: {name!r} is not one of {sorted(PARAMETRISATIONS)}") from None
+
+
+def validate_resolution(resolution: int) -> int:
+    if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)):
+        raise ValueError(f"resolution: must be an integer, got {resolution!r}")
+    if not MIN_RESOLUTION <= resolution <= MAX_RESOLUTION:
+        raise ValueError(f"resolution: {resolution} is outside {MIN_RESOLUTION}..{MAX_RESOLUTION}")
+    return int(resolution)
+
+
+@dataclass(frozen=True)
+class TexelConflict:
+    """Two merged samples whose nearest texel is the same, and how different their colours are."""
+
+    geometries: tuple[str, str]
+    texel: tuple[int, int]  # (row, column)
+    delta_E_2000: float
+
+
+@dataclass(frozen=True)
+class TableReport:
+    """Reproduction of the measurement by the table, in ΔE00 (CIEDE2000).
+
+    ``delta_E`` is per merged sample: the table as GL samples it (:meth:`ColourTable.lookup`) at
+    each measured geometry, against the gamut-mapped measurement (``Samples.Lab_mapped``: what
+    any display can show; equal to the measurement in gamut), both under the sample's white.
+    """
+
+    parametrisation: str
+    resolution: int
+    delta_E: np.ndarray
+    mean: float
+    max: float
+    worst_geometry: str
+    conflicts: tuple[Conflict, ...]
+    texel_conflicts: tuple[TexelConflict, ...]
+
+    def as_dict(self) -> dict:
+        return {
+            "parametrisation": self.parametrisation,
+            "resolution": self.resolution,
+            "samples": int(self.delta_E.size),
+            "delta_E_mean": self.mean,
+            "delta_E_max": self.max,
+            "worst_geometry": self.worst_geometry,
+            "conflicts": [{"geometries": list(c.geometries), "delta_E": c.delta_E_2000, "at_deg": list(c.at)} for c in self.conflicts],
+            "texel_conflicts": [
+                {"geometries": list(c.geometries), "texel": list(c.texel), "delta_E": c.delta_E_2000} for c in self.texel_conflicts
+            ],
+        }
+
+
+@dataclass(frozen=True)
+class ColourTable:
+    """A baked colour table.
+
+    Attributes
+    ----------
+    data : ndarray (N, N, 3) float16
+        Scene-linear RGB reflectance factor (1.0 = white diffuser, HDR kept), row = v, column = u.
+    parametrisation : str
+        'hd' or 'ta' (see the module docstring).
+    resolution : int
+        N, 32..1024.
+    samples : Samples or None
+        The merged measurement the table was built from (for :meth:`report`).
+    conflicts : tuple of Conflict
+        The source model's duplicated geometries with different colours.
+    """
+
+    data: np.ndarray
+    parametrisation: str
+    resolution: int
+    samples: Samples | None = field(default=None, repr=False, compare=False)
+    conflicts: tuple[Conflict, ...] = field(default=(), repr=False, compare=False)
+
+    def __post_init__(self):
+        validate_parametrisation(self.parametrisation)
+        validate_resolution(self.resolution)
+        if self.data.shape != (self.resolution, self.resolution, 3) or self.data.dtype != np.float16:
+            raise ValueError(f"data: must be ({self.resolution}, {self.resolution}, 3) float16, got {self.data.shape} {self.data.dtype}")
+
+    def coords(self, a, b) -> tuple[np.ndarray, np.ndarray]:
+        """(u, v) in [0, 1] of the table's two angles (degrees): (theta_h, theta_d) for 'hd',
+        (theta, alpha) for 'ta'."""
+        return PARAMETRISATIONS[self.parametrisation].to_uv(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+
+    def texcoords(self, a, b) -> tuple[np.ndarray, np.ndarray]:
+        """GL texture coordinates (s, t) = ((u (N-1) + 0.5) / N, (v (N-1) + 0.5) / N)."""
+        u, v = self.coords(a, b)
+        n = self.resolution
+        return (u * (n - 1) + 0.5) / n, (v * (n - 1) + 0.5) / n
+
+    def lookup(self, a, b) -> np.ndarray:
+        """RGB that GL_LINEAR + GL_CLAMP_TO_EDGE sampling of ``data`` returns at the angles.
+
+        Returns
+        -------
+        ndarray (..., 3) float64
+            Bilinear mix (float32 arithmetic on the float16 texels, as the GPU does).
+        """
+        s, t = self.texcoords(a, b)
+        n = self.resolution
+        # GL: texel space x = s N - 0.5, i0 = floor(x), weight = frac(x), indices clamped
+        x = np.nan_to_num(s * n - 0.5, nan=0.0)
+        y = np.nan_to_num(t * n - 0.5, nan=0.0)
+        i0 = np.floor(x)
+        j0 = np.floor(y)
+        fx = (x - i0).astype(np.float32)[..., None]
+        fy = (y - j0).astype(np.float32)[..., None]
+        i0 = i0.astype(np.int64)
+        j0 = j0.astype(np.int64)
+        i1, j1 = np.clip(i0 + 1, 0, n - 1), np.clip(j0 + 1, 0, n - 1)
+        i0, j0 = np.clip(i0, 0, n - 1), np.clip(j0, 0, n - 1)
+        d = self.data.astype(np.float32)
+        top = d[j0, i0] * (1 - fx) + d[j0, i1] * fx
+        bottom = d[j1, i0] * (1 - fx) + d[j1, i1] * fx
+        return (top * (1 - fy) + bottom * fy).astype(np.float64)
+
+    def report(self) -> TableReport:
+        """Residual ΔE00 at every measured geometry, and the conflicts (see :class:`TableReport`)."""
+        if self.samples is None:
+            raise ValueError("samples: this table was built without its measurement; nothing to report")
+        s = self.samples
+        par = PARAMETRISATIONS[self.parametrisation]
+        a, b = getattr(s, par.angles[0]), getattr(s, par.angles[1])
+        Lab = np.stack([colorimetry.linear_rgb_to_lab(rgb, w) for rgb, w in zip(self.lookup(a, b), s.white)])
+        dE = np.atleast_1d(colorimetry.delta_E_2000(Lab, s.Lab_mapped))
+        worst = int(np.argmax(dE))
+        # texel conflicts: two merged samples whose nearest texel centre is the same
+        u, v = self.coords(a, b)
+        n = self.resolution
+        col, row = np.rint(u * (n - 1)).astype(int), np.rint(v * (n - 1)).astype(int)
+        texel_conflicts = []
+        key = row * n + col
+        order = np.argsort(key, kind="stable")
+        for k0, k1 in zip(order[:-1], order[1:]):
+            if key[k0] == key[k1]:
+                dE_pair = float(colorimetry.delta_E_2000(s.Lab_mapped[k0], s.Lab_mapped[k1]))
+                texel_conflicts.append(TexelConflict((s.names[k0], s.names[k1]), (int(row[k0]), int(col[k0])), dE_pair))
+        return TableReport(
+            self.parametrisation, n, dE, float(dE.mean()), float(dE.max()), s.names[worst], self.conflicts, tuple(texel_conflicts)
+        )
+
+
+def _model_for(paint_or_model, par: Parametrisation) -> _ScatteredModel:
+    if isinstance(paint_or_model, PaintFile):
+        return par.model.from_paint(paint_or_model)
+    if isinstance(paint_or_model, par.model):
+        return paint_or_model
+    if isinstance(paint_or_model, _ScatteredModel) and paint_or_model.paint is not None:
+        # a model in the other angles: rebuild from the same paint in this table's angles
+        return par.model.from_paint(paint_or_model.paint)
+    raise TypeError(f"paint_or_model: needs a PaintFile or a {par.model.__name__}, got {type(paint_or_model).__name__}")
+
+
+def build_colour_table(paint_or_model, parametrisation: str = "hd", resolution: int = DEFAULT_RESOLUTION) -> ColourTable:
+    """Bake a paint's measurement into a colour table.
+
+    Parameters
+    ----------
+    paint_or_model : PaintFile, MeasurementModel or ThetaAlphaModel
+        The paint, or a model already built from it (a model in the other parametrisation's
+        angles is rebuilt from its paint).
+    parametrisation : {'hd', 'ta'}
+    resolution : int
+        N, 32..1024.
+
+    Returns
+    -------
+    ColourTable
+        Float16 data; values above float16's 65504 cannot occur (L* <= 1000 is Y <= 1.1e3).
+    """
+    par = validate_parametrisation(parametrisation)
+    n = validate_resolution(resolution)
+    model = _model_for(paint_or_model, par)
+    c = np.linspace(0.0, 1.0, n)
+    data = np.empty((n, n, 3), dtype=np.float16)
+    rows = max(1, _ROWS_PER_CHUNK_POINTS // n)
+    for j in range(0, n, rows):
+        U, V = np.meshgrid(c, c[j : j + rows])
+        a, b = par.from_uv(U, V)
+        data[j : j + rows] = model._evaluate(a, b).astype(np.float16)
+    return ColourTable(data, par.name, n, model.samples, model.conflicts)
