@@ -1,0 +1,53 @@
+"""``python -m server serve``: run the app with uvicorn (flags override ``CLEARCOAT_*``)."""
+
+from __future__ import annotations
+
+import argparse
+
+#: flag -> Settings field, for the flags that override settings
+FLAGS = {
+    "host": ("--host", str, "interface to bind"),
+    "port": ("--port", int, "TCP port (0: any free port)"),
+    "database_path": ("--database", str, "SQLite catalog file"),
+    "max_sessions": ("--max-sessions", int, "sessions beyond this get 503"),
+    "session_idle_timeout_s": ("--session-idle-timeout", float, "seconds before an idle session ends"),
+    "frame_quality_interactive": ("--quality-interactive", int, "JPEG quality while dragging (1-100)"),
+    "frame_quality_still": ("--quality-still", int, "JPEG quality of the still frame (1-100)"),
+    "interactive_scale": ("--interactive-scale", float, "frame scale while dragging (0-1]"),
+    "still_delay_ms": ("--still-delay-ms", float, "idle ms before the still frame"),
+    "renderer": ("--renderer", str, "'module:Class' of the renderer"),
+}
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser("serve", help="serve the review page, REST API and frame stream")
+    for field, (flag, kind, help_text) in FLAGS.items():
+        parser.add_argument(flag, dest=field, type=kind, default=None, help=f"{help_text} (CLEARCOAT_{field.upper()})")
+    parser.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
+    parser.set_defaults(handler=run)
+
+
+def settings_from_args(args: argparse.Namespace):
+    from server.settings import Settings
+
+    overrides = {field: getattr(args, field) for field in FLAGS if getattr(args, field, None) is not None}
+    return Settings(**overrides)
+
+
+def serve(settings, log_level: str = "info") -> None:
+    """Run uvicorn in this process until interrupted."""
+    import uvicorn
+
+    from server.api.app import create_app
+
+    app = create_app(settings)
+    # per-message deflate off: on JPEG it costs as much CPU as the encode and saves nothing (DESIGN 6)
+    uvicorn.run(
+        app, host=settings.host, port=settings.port, log_level=log_level,
+        ws_per_message_deflate=False, ws_max_size=settings.max_ws_message_bytes,
+    )  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
+    serve(settings_from_args(args), args.log_level)
+    return 0

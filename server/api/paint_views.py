@@ -1,0 +1,86 @@
+"""Adapters from the paint model (``server.paint.flop``, ``bake``, ``importer``) to API payloads.
+
+Those modules belong to the paint model; this file is the only place the API touches their
+names, and answers 503 naming the module when one is not in this build.
+"""
+
+from __future__ import annotations
+
+import importlib
+import io
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+from PIL import Image
+
+from server.api.errors import ApiError
+from server.paint import colorimetry
+from server.paint.schema import PaintFile
+
+
+def _module(name: str) -> ModuleType:
+    try:
+        return importlib.import_module(f"server.paint.{name}")
+    except ModuleNotFoundError as exc:
+        raise ApiError(503, "(server)", f"server.paint.{name} is not available in this build ({exc.name})") from None
+
+
+def _plain(value: Any) -> Any:
+    """numpy scalars and arrays -> JSON-ready Python values."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if hasattr(value, "_asdict"):
+        return _plain(value._asdict())
+    return value
+
+
+def flop(paint: PaintFile) -> dict:
+    """L*a*b* at the standard aspecular angles and the flop index (``server.paint.flop``)."""
+    module = _module("flop")
+    report = module.flop_report(paint)
+    return {"id": paint.id, **_plain(report)}
+
+
+def compare(paints: list[PaintFile]) -> dict:
+    """ΔE00 between every pair of ``paints`` at each standard geometry."""
+    module = _module("flop")
+    return {"paints": [p.id for p in paints], **_plain(module.compare_paints(paints))}
+
+
+def texture_png(paint: PaintFile, kind: str) -> bytes:
+    """One baked texture of ``paint`` as an 8-bit PNG for inspection.
+
+    Colour textures (3 channels, linear) go through the display transform; one-channel float
+    textures (heights, particles) are scaled min..max to 0..255.
+    """
+    arrays = _module("bake").bake_paint(paint).arrays()
+    if kind not in arrays:
+        raise ApiError(404, "kind", f"no texture '{kind}'; this paint has {', '.join(sorted(arrays))}")
+    a = np.asarray(arrays[kind])
+    if a.dtype != np.uint8:
+        a = np.nan_to_num(a.astype(np.float64))
+        if a.ndim == 3 and a.shape[2] >= 3:
+            a = np.round(colorimetry.display_encode(a[..., :3]) * 255.0).astype(np.uint8)
+        else:
+            a = a[..., 0] if a.ndim == 3 else a
+            lo, hi = float(a.min()), float(a.max())
+            a = np.round((a - lo) / (hi - lo if hi > lo else 1.0) * 255.0).astype(np.uint8)
+    if a.ndim == 3 and a.shape[2] == 1:
+        a = a[..., 0]
+    buffer = io.BytesIO()
+    # row 0 is t = 0 (docs/architecture.md), the bottom of a GL texture: flip so the PNG reads upright
+    Image.fromarray(np.ascontiguousarray(a[::-1])).save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+def import_csv(data: bytes, filename: str) -> PaintFile:
+    """An instrument CSV export -> a validated paint (``server.paint.importer``)."""
+    module = _module("importer")
+    return module.import_csv_bytes(data, source=filename)

@@ -1,0 +1,25 @@
+"""``/healthz`` and ``/metrics`` (Prometheus text format)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+from fastapi.responses import Response
+from prometheus_client import CONTENT_TYPE_LATEST
+
+from server.api.deps import ServicesDep
+from server.api.schemas import Health
+
+router = APIRouter(tags=["health"])
+
+
+@router.get("/healthz", response_model=Health)
+def healthz(services: ServicesDep) -> Health:
+    gl = services.gl
+    renderer = "loaded" if gl.renderer_loaded else (f"error: {gl.renderer_error}" if gl.renderer_error else "idle")
+    ok = gl.alive and gl.renderer_error is None
+    return Health(status="ok" if ok else "degraded", sessions=len(services.sessions), gl_thread_alive=gl.alive, renderer=renderer)
+
+
+@router.get("/metrics", response_class=Response)
+def metrics(services: ServicesDep) -> Response:
+    return Response(services.metrics.render(), media_type=CONTENT_TYPE_LATEST)

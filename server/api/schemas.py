@@ -1,0 +1,87 @@
+"""Public request and response schemas, kept apart from the internal paint model.
+
+The paint file itself (``server.paint.schema.PaintFile``) is the body of ``POST``/``PUT``
+(:class:`PaintCreate`); what the API sends back wraps it with catalog facts (:class:`PaintPublic`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from server.paint.schema import PaintFile, PaintKind
+from server.scene import SceneState
+
+
+class PaintCreate(PaintFile):
+    """A paint file as JSON (``docs/paint-format.md``); its ``id`` must be new across the catalog."""
+
+
+class PaintPublic(BaseModel):
+    """One catalog entry."""
+
+    id: str
+    name: str
+    kind: PaintKind
+    maker: str | None = None
+    code: str | None = None
+    description: str | None = None
+    source_kind: str = Field(description="'measured', 'merl-fit', 'layered-model' or 'imported'")
+    builtin: bool = Field(description="built-in paints are read-only")
+    updated_at: float | None = Field(None, description="Unix time of the last write, user paints only")
+    swatch_url: str
+    flop_url: str
+    paint: PaintFile | None = Field(None, description="the whole paint file (GET /api/paints/{id}, or ?full=true)")
+
+
+class PaintsPublic(BaseModel):
+    data: list[PaintPublic]
+    count: int = Field(description="matches in all, before paging")
+
+
+class FlopPublic(BaseModel):
+    id: str
+    flop_index: float | None = Field(description="X-Rite flop index 2.69 (L*15 - L*110)^1.11 / L*45^0.86")
+    angles: list[dict[str, Any]] = Field(description="L*a*b* (and C*, h) at the standard aspecular angles")
+
+
+class CompareRow(BaseModel):
+    geometry: str = Field(description="standard geometry name, e.g. '45as15'")
+    delta_E_2000: dict[str, float] = Field(description="'a|b' -> CIEDE2000 between paints a and b")
+
+
+class ComparePublic(BaseModel):
+    paints: list[str]
+    rows: list[CompareRow]
+
+
+class AssetPublic(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    id: str
+    builtin: bool
+
+
+class AssetsPublic(BaseModel):
+    data: list[AssetPublic]
+    count: int
+
+
+class SessionPublic(BaseModel):
+    id: str
+    version: int = Field(description="bumped on every accepted change of the state")
+    state: SceneState
+    streaming: bool = Field(description="a websocket is attached")
+    stream_url: str
+
+
+class SessionsPublic(BaseModel):
+    data: list[SessionPublic]
+    count: int
+
+
+class Health(BaseModel):
+    status: str
+    sessions: int
+    gl_thread_alive: bool
+    renderer: str = Field(description="'loaded', 'idle' (built on demand) or the error that stopped it")

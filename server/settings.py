@@ -1,0 +1,71 @@
+"""Server settings: one pydantic ``Settings`` read from ``CLEARCOAT_*`` environment variables.
+
+Flags of ``python -m server serve`` override the environment (see ``server/api/cli.py``). Every
+field carries its unit in its name.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    """Everything an operator may tune. Defaults serve one workstation on 127.0.0.1:8000."""
+
+    model_config = SettingsConfigDict(env_prefix="CLEARCOAT_", extra="ignore")
+
+    host: str = "127.0.0.1"
+    port: int = Field(8000, ge=0, le=65535)
+
+    database_path: Path = Field(Path("var/clearcoat.db"), description="SQLite catalog of user paints")
+    upload_dir: Path | None = Field(
+        None, description="where uploaded meshes and environments are kept; default: beside the database"
+    )
+
+    # sessions
+    max_sessions: int = Field(16, ge=1, le=1024, description="beyond this POST /api/sessions answers 503")
+    session_idle_timeout_s: float = Field(
+        300.0, gt=0.0, description="a session with no request, message or socket for this long ends"
+    )
+
+    # frames
+    frame_quality_interactive: int = Field(70, ge=1, le=100, description="JPEG quality while the user drags")
+    frame_quality_still: int = Field(92, ge=1, le=100, description="JPEG quality of the still frame")
+    interactive_scale: float = Field(0.5, gt=0.0, le=1.0, description="frame side scale of the interactive tier")
+    still_delay_ms: float = Field(120.0, ge=0.0, description="idle time after the last input before the still frame")
+    max_frames_in_flight: int = Field(2, ge=1, le=8, description="unacknowledged frames per stream")
+    encoder_threads: int = Field(2, ge=1, le=32, description="JPEG encoder pool (the GL thread never encodes)")
+    snapshot_max_side_px: int = Field(4096, ge=16, le=4096, description="largest snapshot.png side")
+    swatch_size_px: int = Field(128, ge=16, le=1024, description="side of the square paint swatch")
+
+    # input limits
+    max_body_bytes: int = Field(
+        5 * 1024 * 1024, ge=1024, description="request body cap; a paint file is at most 4 MiB (schema.py)"
+    )
+    max_upload_bytes: int = Field(64 * 1024 * 1024, ge=1024, description="mesh / environment / CSV upload cap")
+    max_ws_message_bytes: int = Field(256 * 1024, ge=1024, description="largest websocket text message")
+    state_messages_per_s: float = Field(
+        240.0, gt=0.0, description="state messages accepted per second per stream (burst: one second's worth)"
+    )
+
+    # rendering
+    renderer_idle_release_s: float = Field(
+        60.0, ge=0.0, description="with no session open this long, the renderer and its GPU memory are released"
+    )
+    renderer: str = Field(
+        "server.render.renderer:Renderer", description="'module:Class' of the renderer the GL thread builds"
+    )
+
+    def resolved_upload_dir(self) -> Path:
+        """Folder of uploaded assets (created on demand)."""
+        return self.upload_dir if self.upload_dir is not None else self.database_path.parent / "uploads"
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """Settings from the environment, read once per process."""
+    return Settings()
