@@ -1,0 +1,275 @@
+"""Multi-angle instrument CSV export -> paint file(s). The format is in docs/paint-format.md.
+
+In short::
+
+    # name: Aurora Red Metallic          <- optional metadata lines, '# key: value'
+    # kind: metallic
+    # instrument: MA-T12
+    geometry,L,a,b,R400,...,R700          <- header row (case-insensitive; R columns optional)
+    45as-15,48.21,52.10,30.05,...
+    45as25az90,...
+
+Each data row is one geometry: ``geometry`` is an X-Rite style name ``<incidence>as<aspecular>``
+with an optional ``az<azimuth>`` (``45as15``, ``45as-15``, ``15as80``, ``45as25az90``), or the
+three columns ``incidence``, ``aspecular`` (and optional ``azimuth``) in degrees. A ``sample``
+column splits one file into several paints. Separators: comma, semicolon or tab; decimal point.
+
+Every error names the file, the line and the field (colour-science ``io`` readers, pbrt's
+``ErrorExit(loc, ...)``): :class:`CsvImportError`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+from pathlib import Path
+
+from server.paint.schema import (
+    SPECTRAL_WAVELENGTHS_NM,
+    PaintFile,
+    PaintValidationError,
+    dump_paint,
+    parse_paint,
+)
+
+#: The flop index above which a file without ``# kind:`` is taken for an effect paint. Solid
+#: colours measure 0-2 (a white ~0), aluminium metallics 8-20 (X-Rite flop index scale).
+KIND_FLOP_THRESHOLD = 3.0
+#: Flake parameters used when a metallic or pearl file gives none (the schema needs them):
+#: a medium aluminium flake (15 um, paper: 5-45 um), 30 % coverage, neutral sparkle.
+DEFAULT_FLAKES = {"size_um": 15.0, "coverage": 0.3, "sparkle": 1.0}
+
+_GEOMETRY = re.compile(r"^\s*(?P<i>\d+(?:\.\d+)?)\s*as\s*(?P<a>[+-]?\d+(?:\.\d+)?)(?:\s*az\s*(?P<z>[+-]?\d+(?:\.\d+)?))?\s*$", re.I)
+_META_KEYS = {
+    "id", "name", "maker", "code", "kind", "description", "instrument", "illuminant", "observer",
+    "citation", "flake_size_um", "flake_coverage", "flake_sparkle", "ior", "gloss_20_gu", "doi",
+}
+_ALIASES = {"l*": "l", "a*": "a", "b*": "b", "angle": "geometry", "geom": "geometry"}
+_SPECTRAL = [f"r{nm}" for nm in SPECTRAL_WAVELENGTHS_NM]
+
+
+class CsvImportError(ValueError):
+    """A CSV file was refused: ``path``, ``line`` (1-based, None for the whole file), ``field``."""
+
+    def __init__(self, path: str, line: int | None, field: str, reason: str):
+        self.path, self.line, self.field, self.reason = path, line, field, reason
+        where = f"{path}:{line}" if line else path
+        super().__init__(f"{where}: {field}: {reason}")
+
+
+def parse_geometry(name: str) -> tuple[float, float, float]:
+    """(incidence, aspecular, azimuth) in degrees of an X-Rite style name such as '45as25az90'."""
+    m = _GEOMETRY.match(name)
+    if not m:
+        raise ValueError(f"{name!r} is not a geometry name like 45as15, 45as-15 or 45as25az90")
+    return float(m["i"]), float(m["a"]), float(m["z"] or 0.0)
+
+
+def _number(text: str, path: str, line: int, field: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise CsvImportError(path, line, field, f"{text.strip()!r} is not a number") from None
+    if value != value or value in (float("inf"), float("-inf")):
+        raise CsvImportError(path, line, field, f"{text.strip()!r} is not a finite number")
+    return value
+
+
+def _slug(text: str) -> str:
+    s = re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")
+    return (s or "imported")[:64].rstrip("-")
+
+
+def _split_lines(text: str, path: str) -> tuple[dict[str, tuple[str, int]], list[tuple[int, str]]]:
+    meta: dict[str, tuple[str, int]] = {}
+    data: list[tuple[int, str]] = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped.startswith("#"):
+            body = stripped.lstrip("#").strip()
+            if ":" in body:
+                key, value = body.split(":", 1)
+                key = key.strip().lower().replace(" ", "_")
+                if key in _META_KEYS:
+                    meta[key] = (value.strip(), number)
+                elif re.fullmatch(r"[a-z0-9_]+", key):
+                    raise CsvImportError(path, number, key, f"unknown metadata key; valid keys: {', '.join(sorted(_META_KEYS))}")
+            continue
+        data.append((number, line))
+    return meta, data
+
+
+def read_csv(path: str | Path, paint_id: str | None = None, text: str | None = None) -> list[PaintFile]:
+    """Read an instrument CSV export into validated paints (one per ``sample``, else one).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (its stem is the default id).
+    paint_id : str, optional
+        Id of the paint (or prefix of the ids, with a ``sample`` column); overrides ``# id:``.
+    text : str, optional
+        The file's content, when it is already in memory (``path`` then only names it).
+
+    Raises
+    ------
+    CsvImportError
+        Naming the file, the line and the field.
+    """
+    path = str(path)
+    if text is None:
+        try:
+            text = Path(path).read_text(encoding="utf-8-sig")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise CsvImportError(path, None, "(file)", f"cannot read: {exc}") from None
+    meta, data = _split_lines(text, path)
+    if not data:
+        raise CsvImportError(path, None, "(file)", "no header row and no data rows")
+    header_line, header_text = data[0]
+    try:
+        dialect = csv.Sniffer().sniff(header_text, delimiters=",;\t")
+    except csv.Error:
+        dialect = csv.excel
+    rows = list(csv.reader(io.StringIO("\n".join(t for _, t in data)), dialect))
+    header = [_ALIASES.get(h.strip().lower(), h.strip().lower()) for h in rows[0]]
+    col = {h: k for k, h in enumerate(header)}
+    for need in ("l", "a", "b"):
+        if need not in col:
+            raise CsvImportError(path, header_line, need.upper() if need == "l" else need, f"missing column; header is {rows[0]}")
+    by_name = "geometry" in col
+    if not by_name and not {"incidence", "aspecular"} <= col.keys():
+        raise CsvImportError(path, header_line, "geometry", "needs a 'geometry' column or 'incidence' and 'aspecular' columns")
+    spectral = [c for c in _SPECTRAL if c in col]
+    if spectral and len(spectral) != len(_SPECTRAL):
+        missing = [c.upper() for c in _SPECTRAL if c not in col]
+        raise CsvImportError(path, header_line, missing[0], f"spectral columns need all of R400..R700 in 10 nm steps; missing {', '.join(missing)}")
+
+    groups: dict[str, list[tuple[int, dict]]] = {}
+    for (number, _), row in zip(data[1:], rows[1:]):
+        if len(row) != len(header):
+            raise CsvImportError(path, number, "(row)", f"{len(row)} fields, the header has {len(header)}")
+        cell = lambda name: row[col[name]]  # noqa: E731
+        if by_name:
+            try:
+                inc, asp, azi = parse_geometry(cell("geometry"))
+            except ValueError as exc:
+                raise CsvImportError(path, number, "geometry", str(exc)) from None
+        else:
+            inc = _number(cell("incidence"), path, number, "incidence")
+            asp = _number(cell("aspecular"), path, number, "aspecular")
+            azi = _number(cell("azimuth"), path, number, "azimuth") if "azimuth" in col and cell("azimuth").strip() else 0.0
+        sample = {
+            "incidence": inc, "aspecular": asp, "azimuth": azi,
+            "L": _number(cell("l"), path, number, "L"),
+            "a": _number(cell("a"), path, number, "a"),
+            "b": _number(cell("b"), path, number, "b"),
+        }
+        if by_name:
+            sample["name"] = cell("geometry").strip()[:32]
+        if spectral:
+            sample["spectrum"] = [_number(cell(c), path, number, c.upper()) for c in _SPECTRAL]
+        key = cell("sample").strip() if "sample" in col else ""
+        groups.setdefault(key, []).append((number, sample))
+    if not groups:
+        raise CsvImportError(path, header_line, "(file)", "a header but no data rows")
+
+    base_id = paint_id or meta.get("id", (None,))[0] or _slug(Path(path).stem)
+    paints = []
+    for key, members in groups.items():
+        pid = f"{base_id}-{_slug(key)}" if key and len(groups) > 1 else base_id
+        if key and len(groups) == 1 and not paint_id and "id" not in meta:
+            pid = _slug(key)
+        paints.append(_build(path, meta, pid, key, members))
+    return paints
+
+
+def _build(path: str, meta: dict[str, tuple[str, int]], pid: str, sample_key: str, members: list[tuple[int, dict]]) -> PaintFile:
+    value = lambda key, default=None: meta[key][0] if key in meta else default  # noqa: E731
+    name = value("name") or sample_key or pid
+    if sample_key and value("name"):
+        name = f"{value('name')} {sample_key}"
+    block = {"instrument": value("instrument", "multi-angle instrument"), "samples": [s for _, s in members]}
+    for key in ("illuminant", "observer"):
+        if key in meta:
+            block[key] = value(key)
+    notes = []
+    paint: dict = {
+        "id": pid,
+        "name": name,
+        "source": {"kind": "imported", "citation": value("citation") or f"imported from {Path(path).name}"},
+        "measurement": {"multi_angle": [block]},
+    }
+    for key in ("maker", "code"):
+        if key in meta:
+            paint[key] = value(key)
+    clearcoat = {k: meta[k][0] for k in ("ior", "gloss_20_gu", "doi") if k in meta}
+    if clearcoat:
+        paint["clearcoat"] = clearcoat
+    kind = value("kind")
+    if kind is None:
+        from server.paint.flop import flop_report
+
+        probe = _validate(path, meta, members, {**paint, "kind": "solid"})
+        fi = flop_report(probe).flop_index
+        kind = "solid" if fi < KIND_FLOP_THRESHOLD else "metallic"
+        notes.append(f"kind '{kind}' inferred from the flop index {fi:.1f} (threshold {KIND_FLOP_THRESHOLD:g})")
+    paint["kind"] = kind
+    flakes = {k.removeprefix("flake_"): meta[k][0] for k in ("flake_size_um", "flake_coverage", "flake_sparkle") if k in meta}
+    if flakes or kind in ("metallic", "pearl"):
+        if len(flakes) < 3:
+            notes.append("flake parameters " + ", ".join(k for k in DEFAULT_FLAKES if k not in flakes) + " are defaults, not measured")
+        paint["flakes"] = {**DEFAULT_FLAKES, **flakes}
+    description = value("description")
+    if notes:
+        description = " ".join(filter(None, [description, "Import notes: " + "; ".join(notes) + "."]))
+    if description:
+        paint["description"] = description[:2000]
+    return _validate(path, meta, members, paint)
+
+
+_SAMPLE_FIELD = re.compile(r"^measurement\.multi_angle\[0\]\.samples\[(\d+)\]\.?(.*)$")
+_META_FIELD = {"kind": "kind", "name": "name", "id": "id", "maker": "maker", "code": "code", "description": "description",
+               "measurement.multi_angle[0].instrument": "instrument", "measurement.multi_angle[0].illuminant": "illuminant",
+               "measurement.multi_angle[0].observer": "observer", "flakes.size_um": "flake_size_um",
+               "flakes.coverage": "flake_coverage", "flakes.sparkle": "flake_sparkle", "clearcoat.ior": "ior",
+               "clearcoat.gloss_20_gu": "gloss_20_gu", "clearcoat.doi": "doi", "source.citation": "citation"}
+
+
+def _validate(path: str, meta, members, paint: dict) -> PaintFile:
+    """parse_paint, with the first error mapped back to the CSV line and column it came from."""
+    try:
+        return parse_paint(paint, source=path)
+    except PaintValidationError as exc:
+        field, reason = exc.errors[0]
+        m = _SAMPLE_FIELD.match(field)
+        if m:
+            line, sample_field = members[int(m[1])][0], m[2] or "geometry"
+            column = {"name": "geometry", "L": "L", "a": "a", "b": "b"}.get(sample_field.split("[")[0], sample_field)
+            if column.startswith("spectrum"):
+                k = re.search(r"\[(\d+)\]", sample_field)
+                column = f"R{SPECTRAL_WAVELENGTHS_NM[int(k[1])]}" if k else "R400..R700"
+            raise CsvImportError(path, line, column, reason) from None
+        key = _META_FIELD.get(field)
+        if key and key in meta:
+            raise CsvImportError(path, meta[key][1], f"# {key}", reason) from None
+        if field == "id":
+            raise CsvImportError(path, None, "id", f"{reason} (give a valid one with --id or '# id:')") from None
+        raise CsvImportError(path, None, field, reason) from None
+
+
+def import_file(path: str | Path, out_dir: str | Path, paint_id: str | None = None, overwrite: bool = False) -> list[Path]:
+    """Read ``path`` and write ``<out_dir>/<id>.json`` for each paint; returns the paths written."""
+    paints = read_csv(path, paint_id)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for paint in paints:
+        target = out / f"{paint.id}.json"
+        if target.exists() and not overwrite:
+            raise CsvImportError(str(path), None, "id", f"{target} exists (use --force to overwrite)")
+        target.write_text(dump_paint(paint))
+        written.append(target)
+    return written
