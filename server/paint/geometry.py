@@ -88,15 +88,45 @@ def instrument_vectors(
     """(N, V, L) unit vectors of an instrument geometry in the sample frame (N = +z).
 
     The light lies in the x-z plane on the -x side at ``incidence`` from the normal, so its
-    specular direction S is on the +x side. The viewer is ``aspecular`` away from S. For
-    azimuth 0 it is rotated in the plane of illumination toward the illuminator (r = i - as);
-    a nonzero azimuth turns that offset about S, out of the plane (X-Rite MA-T12 convention:
-    the detector lies on a cone of half-angle ``aspecular`` around the specular direction).
+    specular direction S is on the +x side. The viewer is ``aspecular`` away from S, on a cone
+    of that half-angle around S.
+
+    * azimuth 0 (in plane, ASTM E2194): ``aspecular`` is signed, positive toward the normal and
+      the illuminator, so the viewer is at r = i - as from the normal.
+    * azimuth != 0 (out of plane, X-Rite MA-T12 names such as ``45as25az90``): the azimuth is the
+      rotation of the viewer about S, measured from the in-plane direction *away* from the
+      normal, positive toward +y. Azimuth +-180 is therefore the in-plane point toward the
+      normal, the same as azimuth 0 with a positive aspecular.
+
+    Why this convention: the MA-T12 has fixed detectors and two illuminators (45 and 15 deg, same
+    side). Its in-plane names share detectors between the two (45as-15 and 15as-45 both look from
+    60 deg, ...), and with this convention so do the out-of-plane ones, to 0.1 deg:
+    45as60az125.3 and 15as46.9az104.5 are the detector at 45 deg from the normal in the plane
+    perpendicular to illumination, 45as25az90 and 15as38.3az43 the one at 50.1 deg, azimuth 33.4.
+    Measuring the azimuth from the toward-normal side instead puts 45as60az125.3 at 90 deg
+    (grazing) and makes no two coincide. Geometry names and triplets: X-Rite colorimetry-js
+    (``getMultiAngleGeometryNameFromAngles``), see ``server/paint/goniometer.py``.
+
+    Parameters
+    ----------
+    incidence : array_like
+        Illumination angle from the normal, degrees, [0, 90).
+    aspecular : array_like
+        Degrees from the specular direction (signed in plane, cone half-angle out of plane).
+    azimuth : array_like, optional
+        Degrees, [-180, 180]; 0 = in the plane of illumination.
+
+    Returns
+    -------
+    N, V, L : ndarray, shape (..., 3)
+        Unit normal, to-viewer and to-light vectors.
     """
     i = np.radians(np.asarray(incidence, dtype=np.float64))
     a = np.radians(np.asarray(aspecular, dtype=np.float64))
-    phi = np.radians(np.asarray(azimuth, dtype=np.float64))
-    i, a, phi = np.broadcast_arrays(i, a, phi)
+    phi_deg = np.asarray(azimuth, dtype=np.float64)
+    i, a, phi_deg = np.broadcast_arrays(i, a, phi_deg)
+    # psi: rotation about S measured from the toward-normal in-plane direction T
+    psi = np.radians(np.where(phi_deg == 0.0, 0.0, np.sign(phi_deg) * (180.0 - np.abs(phi_deg))))
     zeros, ones = np.zeros_like(i), np.ones_like(i)
     N = np.stack([zeros, zeros, ones], axis=-1)
     L = np.stack([-np.sin(i), zeros, np.cos(i)], axis=-1)
@@ -104,7 +134,7 @@ def instrument_vectors(
     # toward the illuminator in the plane: the direction of decreasing polar angle r
     T = np.stack([-np.cos(i), zeros, np.sin(i)], axis=-1)
     B = np.stack([zeros, ones, zeros], axis=-1)
-    offset = np.cos(phi)[..., None] * T + np.sin(phi)[..., None] * B
+    offset = np.cos(psi)[..., None] * T + np.sin(psi)[..., None] * B
     V = np.cos(a)[..., None] * S + np.sin(a)[..., None] * offset
     return N, _normalize(V), L
 
