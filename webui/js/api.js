@@ -1,0 +1,85 @@
+// REST client for the server's /api (docs/api.md). Every call throws an ApiError that carries
+// the server's own reasons, so the page can show exactly why a request was refused.
+
+export class ApiError extends Error {
+  /**
+   * @param {number} status  HTTP status (0: the server could not be reached)
+   * @param {{field: string, reason: string}[]} problems  what the server said, field by field
+   */
+  constructor(status, problems) {
+    super(problems.map((p) => (p.field ? `${p.field}: ${p.reason}` : p.reason)).join('; ') || `HTTP ${status}`);
+    this.status = status;
+    this.problems = problems;
+  }
+}
+
+/** Normalise FastAPI's error bodies: {"detail": "text"}, {"detail": [{field, reason}]} or
+ *  pydantic's {"detail": [{loc, msg}]}, into a list of {field, reason}. */
+export function problemsFrom(body, status) {
+  const detail = body && typeof body === 'object' ? body.detail ?? body.error ?? body : body;
+  if (typeof detail === 'string') return [{ field: '', reason: detail }];
+  if (Array.isArray(detail)) {
+    return detail.map((d) => {
+      if (typeof d === 'string') return { field: '', reason: d };
+      const field = d.field ?? (Array.isArray(d.loc) ? d.loc.filter((x) => x !== 'body').join('.') : '');
+      return { field: String(field ?? ''), reason: String(d.reason ?? d.msg ?? JSON.stringify(d)) };
+    });
+  }
+  if (detail && typeof detail === 'object') {
+    if ('reason' in detail || 'field' in detail) return [{ field: detail.field || '', reason: String(detail.reason || '') }];
+    return [{ field: '', reason: JSON.stringify(detail) }];
+  }
+  return [{ field: '', reason: `HTTP ${status}` }];
+}
+
+async function request(method, path, { json, body, headers } = {}) {
+  let res;
+  try {
+    res = await fetch(path, {
+      method,
+      headers: json !== undefined ? { 'content-type': 'application/json', ...headers } : headers,
+      body: json !== undefined ? (typeof json === 'string' ? json : JSON.stringify(json)) : body,
+    });
+  } catch (err) {
+    throw new ApiError(0, [{ field: '', reason: `server unreachable (${err.message})` }]);
+  }
+  const type = res.headers.get('content-type') || '';
+  const payload = type.includes('json') ? await res.json().catch(() => null) : null;
+  if (!res.ok) {
+    const text = payload === null ? await res.text().catch(() => '') : null;
+    throw new ApiError(res.status, problemsFrom(payload ?? (text || `HTTP ${res.status} ${res.statusText}`), res.status));
+  }
+  return payload ?? res;
+}
+
+/** The list endpoints answer {data: [...], count}; accept a bare list too. */
+const listOf = (r) => (Array.isArray(r) ? r : r?.data ?? r?.items ?? r?.environments ?? []);
+
+export const api = {
+  listPaints: async ({ kind = '', q = '', offset = 0, limit = 200 } = {}) => {
+    const p = new URLSearchParams({ offset: String(offset), limit: String(limit) });
+    if (kind) p.set('kind', kind);
+    if (q) p.set('q', q);
+    const r = await request('GET', `/api/paints?${p}`);
+    const data = listOf(r);
+    return { data, count: r?.count ?? data.length };
+  },
+  getPaint: (id) => request('GET', `/api/paints/${encodeURIComponent(id)}`),
+  flop: (id) => request('GET', `/api/paints/${encodeURIComponent(id)}/flop`),
+  swatchUrl: (id) => `/api/paints/${encodeURIComponent(id)}/swatch.png`,
+  compare: (ids) => request('GET', `/api/compare?paints=${ids.map(encodeURIComponent).join(',')}`),
+  environments: async () => listOf(await request('GET', '/api/environments')),
+  createPaint: (text) => request('POST', '/api/paints', { json: text }),
+  importCsv: (file) => {
+    const form = new FormData();
+    form.append('file', file, file.name);
+    return request('POST', '/api/paints/import', { body: form });
+  },
+  createSession: (state) => request('POST', '/api/sessions', { json: state ? { state } : {} }),
+  getSession: (id) => request('GET', `/api/sessions/${encodeURIComponent(id)}`),
+  patchSession: (id, state) => request('PATCH', `/api/sessions/${encodeURIComponent(id)}`, { json: state }),
+  snapshot: async (id, width, height) => {
+    const res = await request('GET', `/api/sessions/${encodeURIComponent(id)}/snapshot.png?width=${width}&height=${height}`);
+    return res.blob();
+  },
+};

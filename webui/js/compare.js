@@ -1,0 +1,157 @@
+// Comparison of 2-4 paints under one camera and light: the layout (single, wipe with a
+// draggable divider, grid), a label on each viewport, and the ΔE00 table from /api/compare.
+
+import { api } from './api.js';
+import { el, fmt } from './dom.js';
+import { MAX_PAINTS, paintsForLayout } from './state.js';
+
+/** ΔE00 above 1 is a just-noticeable difference (DESIGN.md section 2); such cells are marked. */
+const JND_DELTA_E = 1.0;
+/** Divider keyboard step: 2 % of the width per arrow press. */
+const DIVIDER_KEY_STEP = 0.02;
+
+/** Where each paint's viewport sits, as fractions of the frame: [x, y] of its top-left. */
+export function viewportOrigins(layout, n) {
+  if (layout.kind === 'wipe') return [[0, 0], [layout.divider, 0]];
+  if (layout.kind === 'grid' && n === 4) return [[0, 0], [0.5, 0], [0, 0.5], [0.5, 0.5]];
+  if (layout.kind === 'grid') return [[0, 0], [0.5, 0]];
+  return [[0, 0]];
+}
+
+/** Rows of the ΔE00 table from a /api/compare answer: [{a, b, values: {geometry: ΔE}, mean, max}]. */
+export function compareRows(r) {
+  const pairs = r?.pairs ?? r?.data ?? (Array.isArray(r) ? r : null);
+  if (!Array.isArray(pairs)) return { geometries: [], rows: [] };
+  const geometries = r.geometries?.map((g) => (typeof g === 'string' ? g : g.name ?? `${g.incidence}as${g.aspecular}`)) ?? [];
+  const rows = pairs.map((p) => {
+    const a = p.a ?? p.paint_a ?? p.paints?.[0];
+    const b = p.b ?? p.paint_b ?? p.paints?.[1];
+    let values = p.delta_E ?? p.delta_e ?? p.dE00 ?? p.values ?? {};
+    if (Array.isArray(values)) values = Object.fromEntries(values.map((v, i) => [geometries[i] ?? String(i), typeof v === 'object' ? v.delta_E ?? v.value : v]));
+    for (const g of Object.keys(values)) if (!geometries.includes(g)) geometries.push(g);
+    const nums = Object.values(values).filter(Number.isFinite);
+    return { a, b, values, mean: p.mean ?? (nums.length ? nums.reduce((s, x) => s + x, 0) / nums.length : null), max: p.max ?? (nums.length ? Math.max(...nums) : null) };
+  });
+  return { geometries, rows };
+}
+
+export class Compare {
+  /**
+   * @param {object} opts store, radios (NodeList), list (ol), hint (p), table (div), labels (div),
+   *   divider (div), stage (div), name(id) -> display name, onChange()
+   */
+  constructor(opts) {
+    Object.assign(this, opts);
+    this.ids = [];
+    for (const r of this.radios) r.addEventListener('change', () => r.checked && this.setLayout(r.value));
+    this.bindDivider();
+    this.store.subscribe((s, changed) => {
+      if (changed.includes('layout') || changed.includes('paints')) this.render();
+    });
+  }
+
+  has(id) { return this.ids.includes(id); }
+
+  /** Seed the comparison from a state (a shared link holding a wipe or grid). */
+  adopt(state) {
+    if (state.paints.length > 1) this.ids = state.paints.slice(0, MAX_PAINTS);
+    this.render();
+    this.loadTable();
+  }
+
+  toggle(id, on) {
+    if (on && !this.has(id)) {
+      if (this.ids.length >= MAX_PAINTS) this.ids.shift();
+      this.ids.push(id);
+    } else if (!on) this.ids = this.ids.filter((x) => x !== id);
+    this.apply(this.store.get().layout.kind === 'single' && this.ids.length >= 2 ? 'wipe' : this.store.get().layout.kind);
+    this.onChange();
+  }
+
+  setLayout(kind) { this.apply(kind); }
+
+  /** Push paints and layout to the state, as SceneState accepts them. */
+  apply(kind) {
+    const s = this.store.get();
+    if (kind !== 'single' && this.ids.length < 2) kind = 'single';
+    const paints = kind === 'single' ? [s.paints[0]] : paintsForLayout(kind, this.ids);
+    this.store.update({ paints, layout: { ...s.layout, kind } });
+    this.render();
+    this.loadTable();
+  }
+
+  render() {
+    const s = this.store.get();
+    for (const r of this.radios) {
+      r.checked = r.value === s.layout.kind;
+      r.disabled = r.value !== 'single' && this.ids.length < 2;
+    }
+    const shown = new Set(s.paints);
+    this.list.replaceChildren(...this.ids.map((id, i) => el('li', { 'data-compare-id': id },
+      el('span', { class: 'tag' }, String.fromCharCode(65 + i)), this.name(id),
+      shown.has(id) || s.layout.kind === 'single' ? null : el('span', { class: 'tag', title: 'not in the view: a grid shows 2 or 4 paints' }, '(hidden)'),
+      el('button', { type: 'button', 'aria-label': `Remove ${this.name(id)} from the comparison`, onclick: () => this.toggle(id, false) }, '×'))));
+    this.hint.textContent = this.ids.length < 2 ? 'Tick 2–4 paints in the catalog to compare them.'
+      : s.layout.kind === 'grid' && this.ids.length === 3 ? 'A grid shows 2 or 4 paints: add a fourth to see all three.'
+        : s.layout.kind === 'wipe' && this.ids.length > 2 ? 'The wipe shows A and B; the grid shows all.' : 'One camera and one light for every paint.';
+    this.renderLabels(s);
+  }
+
+  renderLabels(s) {
+    const n = s.paints.length;
+    this.divider.hidden = s.layout.kind !== 'wipe';
+    if (s.layout.kind === 'wipe') {
+      this.divider.style.left = `${100 * s.layout.divider}%`;
+      this.divider.setAttribute('aria-valuenow', String(Math.round(100 * s.layout.divider)));
+    }
+    if (s.layout.kind === 'single') { this.labels.replaceChildren(); return; }
+    const origins = viewportOrigins(s.layout, n);
+    this.labels.replaceChildren(...s.paints.map((id, i) => {
+      const [x, y] = origins[i];
+      const style = s.layout.kind === 'wipe' && i === 1
+        ? `right: 10px; top: 10px` : `left: calc(${100 * x}% + 10px); top: calc(${100 * y}% + 10px)`;
+      return el('span', { style, 'data-label': id }, `${String.fromCharCode(65 + this.ids.indexOf(id))} · ${this.name(id)}`);
+    }));
+  }
+
+  async loadTable() {
+    if (this.ids.length < 2) { this.table.replaceChildren(); return; }
+    const ids = this.ids.slice();
+    try {
+      const r = await api.compare(ids);
+      if (ids.join() !== this.ids.join()) return;
+      const { geometries, rows } = compareRows(r);
+      const letter = (id) => String.fromCharCode(65 + ids.indexOf(id));
+      this.table.replaceChildren(el('table', { 'data-table': 'compare' },
+        el('caption', {}, 'ΔE00 between paints at the standard geometries'),
+        el('thead', {}, el('tr', {}, el('th', { scope: 'col' }, 'pair'), geometries.map((g) => el('th', { scope: 'col' }, g)), el('th', { scope: 'col' }, 'mean'), el('th', { scope: 'col' }, 'max'))),
+        el('tbody', {}, rows.map((row) => el('tr', {},
+          el('th', { scope: 'row', title: `${this.name(row.a)} vs ${this.name(row.b)}` }, `${letter(row.a)}–${letter(row.b)}`),
+          geometries.map((g) => el('td', { class: row.values[g] > JND_DELTA_E ? 'jnd-over' : '' }, fmt(row.values[g], 2))),
+          el('td', {}, fmt(row.mean, 2)), el('td', {}, fmt(row.max, 2)))))));
+    } catch (err) {
+      this.table.replaceChildren(el('p', { class: 'hint' }, `ΔE00 table unavailable: ${err.message}`));
+    }
+  }
+
+  bindDivider() {
+    const d = this.divider;
+    const setFrom = (clientX) => {
+      const rect = this.stage.getBoundingClientRect();
+      const divider = Math.min(1, Math.max(0, (clientX - rect.left) / rect.width));
+      this.store.update({ layout: { ...this.store.get().layout, divider }, interacting: true });
+    };
+    d.addEventListener('pointerdown', (e) => { d.setPointerCapture(e.pointerId); this.dragging = true; setFrom(e.clientX); });
+    d.addEventListener('pointermove', (e) => { if (this.dragging) setFrom(e.clientX); });
+    const end = () => { if (this.dragging) { this.dragging = false; this.store.update({ interacting: false }); } };
+    d.addEventListener('pointerup', end);
+    d.addEventListener('pointercancel', end);
+    d.addEventListener('keydown', (e) => {
+      const step = e.key === 'ArrowLeft' ? -DIVIDER_KEY_STEP : e.key === 'ArrowRight' ? DIVIDER_KEY_STEP : 0;
+      if (!step) return;
+      e.preventDefault();
+      const lay = this.store.get().layout;
+      this.store.update({ layout: { ...lay, divider: Math.min(1, Math.max(0, lay.divider + step)) } });
+    });
+  }
+}

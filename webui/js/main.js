@@ -1,0 +1,137 @@
+// The review page: wires the state, the stream, the view and the panels together.
+//
+// Readiness markers for tests and automation, on <body>:
+//   data-frames         frames drawn so far
+//   data-state-version  the page's state version (bumped on every change)
+//   data-frame-seq      the state version the last drawn frame shows (the server echoes it)
+//   data-quality        'interactive' | 'still': the tier of the last drawn frame
+//   data-connection     'connecting' | 'open' | 'closed'
+//   data-session        the server session id
+
+import { api } from './api.js';
+import { CAMERA_PRESETS } from './camera.js';
+import { Catalog } from './catalog.js';
+import { Compare } from './compare.js';
+import { DetailPanel } from './detail.js';
+import { el } from './dom.js';
+import { Hud } from './hud.js';
+import { LightsPanel } from './lights.js';
+import { decodeHash, defaultState, encodeHash, sanitize, Store } from './state.js';
+import { StreamClient } from './stream.js';
+import { Upload } from './upload.js';
+import { FrameView } from './view.js';
+
+/** The URL hash follows the state 300 ms after the last change (history entries are not
+ *  spent on every drag step). */
+const HASH_DEBOUNCE_MS = 300;
+
+const $ = (id) => document.getElementById(id);
+
+function boot() {
+  const fromLink = decodeHash(location.hash);
+  const store = new Store(fromLink ? { ...defaultState(), ...fromLink } : defaultState());
+  const view = new FrameView($('frame'), store);
+  const hud = new Hud({
+    quality: $('quality'), stats: $('stats'), banner: $('conn-banner'), bannerText: $('conn-text'),
+    retry: $('conn-retry'), toast: $('toast'), statsButton: $('toggle-stats'),
+  });
+  const detail = new DetailPanel($('detail-body'));
+  let compare;
+  const catalog = new Catalog({
+    list: $('catalog'), search: $('catalog-search'), kind: $('catalog-kind'), count: $('catalog-count'),
+    current: () => store.get().paints[0],
+    isCompared: (id) => compare.has(id),
+    onPick: (paint) => {
+      if (store.get().layout.kind === 'single') store.update({ paints: [paint.id] });
+      detail.show(paint.id);
+      catalog.render();
+    },
+    onToggleCompare: (paint, on) => compare.toggle(paint.id, on),
+  });
+  compare = new Compare({
+    store, radios: document.querySelectorAll('input[name="layout"]'), list: $('compare-list'), hint: $('compare-hint'),
+    table: $('compare-table'), labels: $('viewport-labels'), divider: $('wipe-divider'), stage: $('stage'),
+    name: (id) => catalog.name(id), onChange: () => catalog.render(),
+  });
+  const lights = new LightsPanel({
+    store, presets: $('light-presets'), editor: $('lights-editor'), add: $('light-add'),
+    environment: $('environment'), exposure: $('exposure'), exposureOut: $('exposure-out'),
+  });
+  new Upload({
+    form: $('upload-form'), file: $('upload-file'), result: $('upload-result'),
+    onAdded: async (paint) => {
+      await catalog.load();
+      if (paint.id && store.get().layout.kind === 'single') { store.update({ paints: [paint.id] }); detail.show(paint.id); catalog.render(); }
+    },
+  });
+  const stream = new StreamClient(store, {
+    onFrame: (bitmap, header, bytes, latency) => { view.draw(bitmap); hud.frame(header, bytes, latency); },
+    onStatus: (kind, text) => hud.status(kind, text),
+    onServerError: (msg) => hud.error(msg.field ? `${msg.field}: ${msg.reason}` : msg.reason ?? 'server error'),
+  });
+  $('conn-retry').addEventListener('click', () => stream.retryNow());
+
+  // camera presets
+  for (const [key, p] of Object.entries(CAMERA_PRESETS)) {
+    $('camera-presets').append(el('button', {
+      type: 'button', 'data-camera-preset': key,
+      onclick: () => { store.update({ camera: structuredClone(p.camera), interacting: false }); $('frame').focus(); },
+    }, p.label));
+  }
+
+  // snapshot: the still frame at the view's full device-pixel size, as PNG
+  $('snapshot').addEventListener('click', async () => {
+    const [w, h] = view.framePixels();
+    try {
+      const blob = await api.snapshot(stream.sessionId, w, h);
+      const a = el('a', { href: URL.createObjectURL(blob), download: `clearcoat-${store.get().paints.join('-')}-${w}x${h}.png` });
+      document.body.append(a);
+      a.click();
+      a.remove();
+      setTimeout(() => URL.revokeObjectURL(a.href), 10_000);
+      document.body.dataset.snapshot = 'ok';
+    } catch (err) {
+      document.body.dataset.snapshot = 'error';
+      hud.error(`Snapshot failed: ${err.message}`);
+    }
+  });
+
+  // share link: the hash always holds the state; the button copies the whole URL
+  let hashTimer = null;
+  let writingHash = false;
+  store.subscribe(() => {
+    clearTimeout(hashTimer);
+    hashTimer = setTimeout(() => { writingHash = true; history.replaceState(null, '', encodeHash(store.get())); writingHash = false; }, HASH_DEBOUNCE_MS);
+  });
+  $('share').addEventListener('click', async () => {
+    history.replaceState(null, '', encodeHash(store.get()));
+    try { await navigator.clipboard.writeText(location.href); hud.error('Link copied: it reopens this view.'); }
+    catch { window.prompt('Copy this link; it reopens this view:', location.href); }
+  });
+  window.addEventListener('hashchange', () => {
+    if (writingHash) return;
+    const s = decodeHash(location.hash);
+    if (!s) return;
+    const next = sanitize({ ...store.get(), ...s });
+    store.update(next);
+    compare.adopt(next);
+    catalog.render();
+  });
+
+  (async () => {
+    const all = await catalog.all().catch(() => []);
+    const ids = new Set(all.map((p) => p.id));
+    if (!fromLink && all.length && !ids.has(store.get().paints[0])) store.update({ paints: [all[0].id] });
+    const missing = store.get().paints.filter((id) => all.length && !ids.has(id));
+    if (missing.length) hud.error(`Not in the catalog: ${missing.join(', ')}`);
+    compare.adopt(store.get());
+    await catalog.load();
+    detail.show(store.get().paints[0]);
+    api.environments().then((list) => lights.setEnvironments(list)).catch(() => lights.setEnvironments([]));
+    await stream.start();
+  })();
+
+  window.clearcoat = { store, stream, view, catalog, compare, lights, detail };
+}
+
+boot();

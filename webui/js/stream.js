@@ -1,0 +1,171 @@
+// The review session and its frame websocket: create the session, send state (latest wins,
+// at most one message per animation frame), show frames, acknowledge each one, and reconnect
+// with backoff when the connection drops, re-creating the session if the server forgot it.
+
+import { api, ApiError } from './api.js';
+import { parseFrame } from './frame.js';
+
+/** Reconnect delays: 0.5 s doubling to 8 s; 8 s keeps a restarting server from being hammered
+ *  while still reconnecting within a few seconds of it coming back. */
+const BACKOFF_FIRST_MS = 500;
+const BACKOFF_MAX_MS = 8000;
+
+function wsUrl(streamUrl, sessionId) {
+  const path = streamUrl || `/api/sessions/${encodeURIComponent(sessionId)}/stream`;
+  if (/^wss?:\/\//.test(path)) return path;
+  const scheme = location.protocol === 'https:' ? 'wss:' : 'ws:';
+  if (/^https?:\/\//.test(path)) return path.replace(/^http/, 'ws');
+  return `${scheme}//${location.host}${path.startsWith('/') ? '' : '/'}${path}`;
+}
+
+export class StreamClient {
+  /**
+   * @param {import('./state.js').Store} store  the state to send
+   * @param {object} hooks  onFrame(bitmap, header, bytes), onStatus(kind, text), onServerError(msg)
+   */
+  constructor(store, hooks) {
+    this.store = store;
+    this.hooks = hooks;
+    this.sessionId = null;
+    this.streamUrl = null;
+    this.ws = null;
+    this.attempt = 0;
+    this.retryTimer = null;
+    this.sendPending = false;
+    this.sentAt = new Map();      // seq (the store's version) -> performance.now() when sent
+    this.lastShownId = -1;
+    this.frameCounter = 0;
+    this.stopped = false;
+    store.subscribe(() => this.scheduleSend());
+  }
+
+  async start() {
+    await this.connect();
+  }
+
+  /** Make sure a session exists on the server, then open its stream. */
+  async connect() {
+    clearTimeout(this.retryTimer);
+    this.hooks.onStatus('connecting', this.attempt ? 'Reconnecting to the render server…' : 'Connecting…');
+    try {
+      if (this.sessionId) {
+        try {
+          await api.getSession(this.sessionId);
+        } catch (err) {
+          if (err instanceof ApiError && err.status === 404) this.sessionId = null;  // server forgot it
+          else throw err;
+        }
+      }
+      if (!this.sessionId) {
+        const s = await api.createSession(this.wireState());
+        this.sessionId = s.id ?? s.session_id;
+        this.streamUrl = s.stream_url ?? null;
+        document.body.dataset.session = this.sessionId;
+      }
+      this.openSocket();
+    } catch (err) {
+      this.scheduleReconnect(err.message);
+    }
+  }
+
+  openSocket() {
+    const ws = new WebSocket(wsUrl(this.streamUrl, this.sessionId));
+    ws.binaryType = 'arraybuffer';
+    this.ws = ws;
+    ws.onopen = () => {
+      this.attempt = 0;
+      document.body.dataset.connection = 'open';
+      this.hooks.onStatus('open', '');
+      this.sendNow();
+    };
+    ws.onmessage = (ev) => {
+      if (typeof ev.data === 'string') this.onText(ev.data);
+      else this.onBinary(ev.data);
+    };
+    ws.onclose = (ev) => {
+      if (this.ws !== ws) return;
+      this.ws = null;
+      if (this.stopped) return;
+      // 4404 (or a policy close right away) is how a server says "no such session".
+      if (ev.code === 4404) this.sessionId = null;
+      this.scheduleReconnect(ev.reason || `connection closed (code ${ev.code})`);
+    };
+  }
+
+  scheduleReconnect(why) {
+    if (this.stopped) return;
+    document.body.dataset.connection = 'closed';
+    const delay = Math.min(BACKOFF_MAX_MS, BACKOFF_FIRST_MS * 2 ** this.attempt) * (0.85 + 0.3 * Math.random());
+    this.attempt += 1;
+    this.hooks.onStatus('closed', `Connection to the render server lost (${why}). Reconnecting in ${(delay / 1000).toFixed(1)} s…`);
+    clearTimeout(this.retryTimer);
+    this.retryTimer = setTimeout(() => this.connect(), delay);
+  }
+
+  retryNow() {
+    if (this.ws && this.ws.readyState <= 1) return;
+    this.connect();
+  }
+
+  /** The state as sent: SceneState fields only. */
+  wireState() {
+    const s = this.store.get();
+    return {
+      paints: s.paints, mesh: s.mesh, environment: s.environment, camera: s.camera, lights: s.lights,
+      layout: s.layout, viewport: s.viewport, exposure_ev: s.exposure_ev, interacting: s.interacting,
+    };
+  }
+
+  scheduleSend() {
+    if (this.sendPending) return;
+    this.sendPending = true;
+    requestAnimationFrame(() => { this.sendPending = false; this.sendNow(); });
+  }
+
+  sendNow() {
+    if (!this.ws || this.ws.readyState !== WebSocket.OPEN) return;
+    this.sentVersion = this.store.version;
+    this.sentAt.set(this.sentVersion, performance.now());
+    this.ws.send(JSON.stringify({ type: 'state', seq: this.sentVersion, state: this.wireState() }));
+  }
+
+  onText(text) {
+    let msg;
+    try { msg = JSON.parse(text); } catch { return; }
+    if (msg.type === 'error') this.hooks.onServerError(msg);
+    else if (msg.type === 'session' || msg.type === 'hello') {
+      if (msg.id) this.sessionId = msg.id;
+    }
+  }
+
+  async onBinary(buf) {
+    let frame;
+    try { frame = parseFrame(buf); } catch (err) { console.warn(err); return; }
+    const { header, jpeg } = frame;
+    const seq = ++this.frameCounter;
+    const frameId = header.frame_id ?? seq;
+    let bitmap;
+    try {
+      bitmap = await createImageBitmap(new Blob([jpeg], { type: 'image/jpeg' }));
+    } catch (err) {
+      console.warn('undecodable frame', err);
+      this.ack(frameId);
+      return;
+    }
+    if (seq < this.lastShownId) { bitmap.close(); this.ack(frameId); return; }  // a newer one is shown
+    this.lastShownId = seq;
+    // Input-to-frame latency: from sending state `seq` to showing the first frame that holds it.
+    let latency = null;
+    const sent = this.sentAt.get(header.client_seq);
+    if (sent !== undefined) {
+      latency = performance.now() - sent;
+      for (const k of this.sentAt.keys()) if (k <= header.client_seq) this.sentAt.delete(k);
+    }
+    this.hooks.onFrame(bitmap, header, buf.byteLength, latency);
+    this.ack(frameId);
+  }
+
+  ack(frameId) {
+    if (this.ws && this.ws.readyState === WebSocket.OPEN) this.ws.send(JSON.stringify({ type: 'ack', frame_id: frameId }));
+  }
+}
