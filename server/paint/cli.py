@@ -1,0 +1,253 @@
+"""``python -m server paint list | show ID | bake ID --out DIR | import FILE``.
+
+Handlers return an exit code: 0 done, 1 a file was refused (the message names file, field and
+reason), 2 unknown paint id.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from server.paint.schema import PaintFile, PaintValidationError, load_paint
+
+_REPO_PAINTS = Path(__file__).resolve().parents[2] / "paints"
+
+
+# --- the catalog (server.paint.catalog when it is there) -----------------------------------
+
+
+def _builtin_dir() -> Path:
+    try:
+        from server.paint.catalog import builtin_dir
+    except ImportError:
+        return _REPO_PAINTS
+    return Path(builtin_dir())
+
+
+def _load_dir(directory: Path | None) -> dict[str, PaintFile]:
+    if directory is None:
+        try:
+            from server.paint.catalog import load_builtin_paints
+        except ImportError:
+            directory = _REPO_PAINTS
+        else:
+            return dict(load_builtin_paints())
+    return {p.id: p for p in (load_paint(f) for f in sorted(Path(directory).glob("*.json")))}
+
+
+def _find(ident: str, directory: Path | None) -> PaintFile | None:
+    """A paint by id in the catalog, or by path to a .json file."""
+    if ident.endswith(".json") and Path(ident).is_file():
+        path = Path(ident)
+        from server.paint.schema import parse_paint
+
+        return parse_paint(path.read_bytes(), source=str(path))
+    return _load_dir(directory).get(ident)
+
+
+# --- textures ------------------------------------------------------------------------------
+
+
+def paint_textures(paint: PaintFile) -> dict[str, np.ndarray]:
+    """Every texture of a paint by name: server.paint.bake when present, else the builders."""
+    try:
+        from server.paint.bake import bake_paint
+    except ImportError:
+        pass
+    else:
+        return dict(bake_paint(paint).arrays())
+    from server.paint.table import build_colour_table
+
+    out = {"colour_table_hd": build_colour_table(paint, "hd").data}
+    try:
+        from server.paint.flakes import build_flakes
+    except ImportError:
+        build_flakes = None
+    if build_flakes is not None and (flakes := build_flakes(paint)) is not None:
+        out.update(flakes.arrays())
+    try:
+        from server.paint.peel import build_peel
+    except ImportError:
+        build_peel = None
+    if build_peel is not None and (peel := build_peel(paint)) is not None:
+        out.update({f"peel_{k}" if not k.startswith("peel") else k: v for k, v in peel.arrays().items()})
+    return out
+
+
+def _to_image(name: str, a: np.ndarray) -> np.ndarray | None:
+    """8-bit image of a texture for inspection, or None when it is not image-like (scalars)."""
+    from server.paint import colorimetry
+
+    a = np.asarray(a)
+    if a.ndim == 1 or a.size == 0:
+        return None
+    if a.ndim == 4 or (a.ndim == 3 and a.shape[-1] not in (1, 2, 3, 4)):  # a stack: tile it
+        return np.concatenate([_to_image(name, x) for x in a], axis=1)
+    if a.ndim == 3 and a.shape[-1] == 2:
+        a = np.concatenate([a, np.zeros(a.shape[:2] + (1,), a.dtype)], axis=-1)
+    if a.dtype == np.uint8:
+        return a
+    x = a.astype(np.float64)
+    if "table" in name or "colour" in name:  # scene-linear RGB: the one display transform
+        return (colorimetry.display_encode(x[..., :3]) * 255.0 + 0.5).astype(np.uint8)
+    if "normal" in name and x.min() >= -1.0 and x.max() <= 1.0:
+        return ((0.5 + 0.5 * x) * 255.0 + 0.5).astype(np.uint8)
+    lo, hi = np.nanmin(x), np.nanmax(x)
+    return ((x - lo) / (hi - lo if hi > lo else 1.0) * 255.0 + 0.5).astype(np.uint8)
+
+
+# --- handlers ------------------------------------------------------------------------------
+
+
+def _cmd_list(args) -> int:
+    try:
+        paints = _load_dir(args.dir)
+    except PaintValidationError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps([{"id": p.id, "name": p.name, "kind": p.kind, "source": p.source.kind} for p in paints.values()], indent=1))
+        return 0
+    print(f"{'id':<28} {'kind':<13} {'source':<14} name")
+    for p in paints.values():
+        print(f"{p.id:<28} {p.kind:<13} {p.source.kind:<14} {p.name}")
+    print(f"{len(paints)} paints in {args.dir or _builtin_dir()}")
+    return 0
+
+
+def _show(paint: PaintFile, textures: bool) -> dict:
+    from server.paint.flop import flop_report
+    from server.paint.table import DEFAULT_RESOLUTION, build_colour_table
+
+    info = {"id": paint.id, "name": paint.name, "kind": paint.kind, "source": paint.source.kind}
+    info["flop"] = flop_report(paint).as_dict()
+    info["tables"] = []
+    for par in ("hd", "ta"):
+        t0 = time.perf_counter()
+        table = build_colour_table(paint, par, DEFAULT_RESOLUTION)
+        report = table.report().as_dict()
+        report["build_s"] = time.perf_counter() - t0
+        info["tables"].append(report)
+    if textures:
+        info["textures"] = {k: {"shape": list(np.shape(v)), "dtype": str(np.asarray(v).dtype)} for k, v in paint_textures(paint).items()}
+    return info
+
+
+def _print_show(info: dict) -> None:
+    print(f"{info['id']}: {info['name']} ({info['kind']}, {info['source']})")
+    print("\n  geometry       L*       a*       b*       C*     h deg")
+    for g in info["flop"]["geometries"]:
+        print(f"  {g['name']:<10} {g['L']:8.2f} {g['a']:8.2f} {g['b']:8.2f} {g['C']:8.2f} {g['h_deg']:8.1f}")
+    print(f"\n  flop index (X-Rite) {info['flop']['flop_index']:.2f}")
+    print("\n  colour table  N     samples  ΔE00 mean  max    build s  conflicts  texel conflicts")
+    for t in info["tables"]:
+        print(
+            f"  {t['parametrisation']:<12}  {t['resolution']:<5} {t['samples']:<8} {t['delta_E_mean']:<10.3f} {t['delta_E_max']:<6.3f} "
+            f"{t['build_s']:<8.2f} {len(t['conflicts']):<10} {len(t['texel_conflicts'])}"
+        )
+        for c in t["conflicts"]:
+            print(f"      conflict ΔE00 {c['delta_E']:.2f}: {' / '.join(c['geometries'])}")
+    if "textures" in info:
+        print("\n  texture                      shape                 dtype")
+        for name, t in info["textures"].items():
+            print(f"  {name:<28} {'x'.join(map(str, t['shape'])):<21} {t['dtype']}")
+
+
+def _cmd_show(args) -> int:
+    try:
+        paint = _find(args.id, args.dir)
+    except PaintValidationError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    if paint is None:
+        print(f"error: id: no paint {args.id!r} in {args.dir or _builtin_dir()}", file=sys.stderr)
+        return 2
+    info = _show(paint, textures=not args.no_textures)
+    if args.json:
+        print(json.dumps(info, indent=1))
+    else:
+        _print_show(info)
+    return 0
+
+
+def _cmd_bake(args) -> int:
+    from PIL import Image
+
+    try:
+        paint = _find(args.id, args.dir)
+    except PaintValidationError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    if paint is None:
+        print(f"error: id: no paint {args.id!r} in {args.dir or _builtin_dir()}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, array in paint_textures(paint).items():
+        array = np.asarray(array)
+        written = []
+        if array.dtype.kind == "f":
+            np.save(out / f"{name}.npy", array)
+            written.append(f"{name}.npy")
+        image = _to_image(name, array)
+        if image is not None:
+            # row 0 of a texture is t = 0 (GL); flip so the PNG shows it the usual way up
+            Image.fromarray(np.ascontiguousarray(image[::-1, ..., 0] if image.ndim == 3 and image.shape[-1] == 1 else image[::-1])).save(
+                out / f"{name}.png"
+            )
+            written.append(f"{name}.png")
+        print(f"{name:<28} {'x'.join(map(str, array.shape)):<20} {array.dtype}  -> {', '.join(written) or '(nothing)'}")
+    return 0
+
+
+def _cmd_import(args) -> int:
+    from server.paint.importer import CsvImportError, import_file
+
+    out = Path(args.out) if args.out else _builtin_dir()
+    try:
+        written = import_file(args.file, out, args.id, overwrite=args.force)
+    except CsvImportError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``paint`` and its subcommands on the top-level CLI."""
+    parser = subparsers.add_parser("paint", help="paint catalog: list, show, bake, import")
+    sub = parser.add_subparsers(dest="paint_command", metavar="SUBCOMMAND")
+    sub.required = True
+
+    p = sub.add_parser("list", help="the built-in paints")
+    p.add_argument("--dir", type=Path, help="list the paints in this directory instead")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler=_cmd_list)
+
+    p = sub.add_parser("show", help="L*a*b* at the standard angles, flop index, colour-table residuals, texture sizes")
+    p.add_argument("id", help="paint id, or a path to a paint .json file")
+    p.add_argument("--dir", type=Path, help="catalog directory (default: the built-in paints)")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--no-textures", action="store_true", help="skip baking flakes and peel for their sizes")
+    p.set_defaults(handler=_cmd_show)
+
+    p = sub.add_parser("bake", help="write every texture as PNG (float ones also as .npy)")
+    p.add_argument("id", help="paint id, or a path to a paint .json file")
+    p.add_argument("--out", required=True, help="directory to write to")
+    p.add_argument("--dir", type=Path, help="catalog directory (default: the built-in paints)")
+    p.set_defaults(handler=_cmd_bake)
+
+    p = sub.add_parser("import", help="multi-angle instrument CSV -> paints/<id>.json (format: docs/paint-format.md)")
+    p.add_argument("file")
+    p.add_argument("--out", help="directory to write to (default: the built-in paints directory)")
+    p.add_argument("--id", help="paint id (prefix, with a 'sample' column); default '# id:' or the file name")
+    p.add_argument("--force", action="store_true", help="overwrite an existing file")
+    p.set_defaults(handler=_cmd_import)
+    return parser
