@@ -1,0 +1,219 @@
+"""Every texture one paint needs on the GPU, baked once and cached.
+
+``bake_paint(paint)`` -> :class:`PaintTextures`:
+
+==========  ==========================================================================
+table       ColourTable (server/paint/table.py): (N, N, 3) float16 reflectance factor
+flakes      FlakeTextures (flakes.py) or None: explicit mip chain + correction
+peel        PeelTextures (peel.py) or None: height, emboss pair, normal map
+coat        CoatParams: IOR, k_gloss (peel.gloss_to_scale), DOI blur (peel.doi_to_blur_rad)
+features    frozenset of 'flakes', 'peel', 'doi' (blur > 0): the shader variant to compile
+==========  ==========================================================================
+
+Cache: an in-process LRU (:data:`LRU_SIZE` bakes) in front of an on-disk cache of one ``.npz`` a
+bake in ``$CLEARCOAT_CACHE_DIR`` (default ``var/cache/textures`` under the repository), keyed by
+the SHA-256 of the paint's canonical JSON (``schema.dump_paint``), the options and
+:data:`BAKE_VERSION` (bumped whenever a builder's output changes, so stale files are never
+read). A cached table comes back without its measurement samples (``table.samples`` is None),
+so ``table.report()`` needs a fresh ``build_colour_table``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import flakes as flakes_mod
+from . import peel as peel_mod
+from .schema import PaintFile, dump_paint
+
+#: Bumped when any builder's output changes: part of every cache key.
+BAKE_VERSION = 1
+#: Bakes kept in memory. A bake is ~2-6 MB (a 256 table, flakes, peel); 32 covers the built-in
+#: catalog and a comparison session's user paints.
+LRU_SIZE = 32
+REPO_ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_CACHE_DIR = REPO_ROOT / "var" / "cache" / "textures"
+
+
+@dataclass(frozen=True)
+class CoatParams:
+    """The clearcoat as the shader sees it.
+
+    Attributes
+    ----------
+    ior : float
+        Refractive index (1.3..2.0), for the exact dielectric Fresnel.
+    gloss_scale : float
+        k_gloss = gloss_20_gu / 90 (1 for a typical clearcoat).
+    doi_blur_rad : float
+        Std dev of the environment blur lobe, radians (0 = mirror).
+    """
+
+    ior: float
+    gloss_scale: float
+    doi_blur_rad: float
+
+
+@dataclass(frozen=True)
+class PaintTextures:
+    """All GPU data of one paint (module docstring)."""
+
+    paint_id: str
+    key: str
+    table: object  # server.paint.table.ColourTable
+    flakes: flakes_mod.FlakeTextures | None
+    peel: peel_mod.PeelTextures | None
+    coat: CoatParams
+    features: frozenset
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every texture by name, for ``paint bake`` and the disk cache."""
+        out = {f"colour_table_{self.table.parametrisation}": self.table.data}
+        if self.flakes is not None:
+            out.update(self.flakes.arrays())
+        if self.peel is not None:
+            out.update(self.peel.arrays())
+        out["coat"] = np.array([self.coat.ior, self.coat.gloss_scale, self.coat.doi_blur_rad])
+        return out
+
+
+def default_cache_dir() -> Path:
+    """The disk cache folder: $CLEARCOAT_CACHE_DIR or var/cache/textures under the repository."""
+    env = os.environ.get("CLEARCOAT_CACHE_DIR")
+    return Path(env) if env else DEFAULT_CACHE_DIR
+
+
+def bake_key(paint: PaintFile, parametrisation: str, resolution: int | None, flake_size: int, peel_size: int) -> str:
+    """Content hash of a bake: the paint's canonical JSON, the options and BAKE_VERSION."""
+    h = hashlib.sha256()
+    h.update(dump_paint(paint).encode())
+    h.update(json.dumps([BAKE_VERSION, parametrisation, resolution, flake_size, peel_size]).encode())
+    return h.hexdigest()[:32]
+
+
+_lru: OrderedDict[str, PaintTextures] = OrderedDict()
+_lock = threading.Lock()
+
+
+def clear_memory_cache() -> None:
+    with _lock:
+        _lru.clear()
+
+
+def _features(flakes, peel, coat: CoatParams) -> frozenset:
+    f = set()
+    if flakes is not None:
+        f.add("flakes")
+    if peel is not None:
+        f.add("peel")
+    if coat.doi_blur_rad > 0.0:
+        f.add("doi")
+    return frozenset(f)
+
+
+def _build(paint: PaintFile, parametrisation: str, resolution: int | None, flake_size: int, peel_size: int, key: str) -> PaintTextures:
+    from .table import DEFAULT_RESOLUTION, build_colour_table
+
+    table = build_colour_table(paint, parametrisation, resolution or DEFAULT_RESOLUTION)
+    flakes = flakes_mod.build_flakes(paint, size=flake_size) if paint.flakes is not None and paint.flakes.sparkle > 0 else None
+    peel = peel_mod.build_peel(paint, size=peel_size)
+    c = paint.clearcoat
+    coat = CoatParams(c.ior, peel_mod.gloss_to_scale(c.gloss_20_gu), peel_mod.doi_to_blur_rad(c.doi))
+    return PaintTextures(paint.id, key, table, flakes, peel, coat, _features(flakes, peel, coat))
+
+
+def _save(path: Path, tex: PaintTextures) -> None:
+    arrays = tex.arrays()
+    arrays["meta"] = np.array(json.dumps({"paint_id": tex.paint_id, "parametrisation": tex.table.parametrisation,
+                                           "resolution": tex.table.resolution, "key": tex.key}))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # write to a temporary file and rename: a reader never sees half a file
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _load(path: Path, key: str) -> PaintTextures | None:
+    from .table import ColourTable
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = json.loads(str(arrays.pop("meta")))
+        if meta.get("key") != key:
+            return None
+        par = meta["parametrisation"]
+        table = ColourTable(arrays[f"colour_table_{par}"].astype(np.float16), par, int(meta["resolution"]))
+        flakes = flakes_mod.FlakeTextures.from_arrays(arrays) if "flakes_scalars" in arrays else None
+        peel = peel_mod.PeelTextures.from_arrays(arrays) if "peel_scalars" in arrays else None
+        ior, gloss, blur = (float(x) for x in arrays["coat"])
+        coat = CoatParams(ior, gloss, blur)
+    except (OSError, ValueError, KeyError, json.JSONDecodeError):
+        return None  # unreadable or from another layout: rebuild (the file is overwritten)
+    return PaintTextures(meta["paint_id"], key, table, flakes, peel, coat, _features(flakes, peel, coat))
+
+
+def bake_paint(
+    paint: PaintFile,
+    parametrisation: str = "hd",
+    resolution: int | None = None,
+    cache_dir: str | Path | None = None,
+    *,
+    flake_size: int = 256,
+    peel_size: int = peel_mod.DEFAULT_SIZE,
+    use_cache: bool = True,
+) -> PaintTextures:
+    """Bake (or fetch from cache) every texture of ``paint``.
+
+    Parameters
+    ----------
+    paint : PaintFile
+    parametrisation : {'hd', 'ta'}
+        Colour-table coordinates (docs/architecture.md).
+    resolution : int, optional
+        Colour-table size N (32..1024); default table.DEFAULT_RESOLUTION.
+    cache_dir : path, optional
+        Disk cache folder; default :func:`default_cache_dir`.
+    flake_size, peel_size : int
+        Texels a side of the flake and peel tiles (powers of two).
+    use_cache : bool
+        False builds afresh and touches no cache.
+    """
+    if not isinstance(paint, PaintFile):
+        raise TypeError(f"paint: needs a validated PaintFile, got {type(paint).__name__}")
+    key = bake_key(paint, parametrisation, resolution, flake_size, peel_size)
+    if not use_cache:
+        return _build(paint, parametrisation, resolution, flake_size, peel_size, key)
+    with _lock:
+        if key in _lru:
+            _lru.move_to_end(key)
+            return _lru[key]
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    path = folder / f"{paint.id}-{key}.npz"
+    tex = _load(path, key) if path.is_file() else None
+    if tex is None:
+        tex = _build(paint, parametrisation, resolution, flake_size, peel_size, key)
+        try:
+            _save(path, tex)
+        except OSError:
+            pass  # a read-only cache folder costs speed, not correctness
+    with _lock:
+        _lru[key] = tex
+        _lru.move_to_end(key)
+        while len(_lru) > LRU_SIZE:
+            _lru.popitem(last=False)
+    return tex
