@@ -46,7 +46,18 @@ def load_builtin_paints() -> dict:
     return dict(module.load_builtin_paints())
 
 
-def create_app(settings: Settings | None = None, make_renderer: Callable[..., Any] | None = None) -> FastAPI:
+def load_environment(name_or_path: str):
+    """A preset or an uploaded .hdr by path, for the renderer (``server.paint.environment``)."""
+    from server.paint.environment import load_environment as load
+
+    return load(name_or_path)
+
+
+def create_app(
+    settings: Settings | None = None,
+    make_renderer: Callable[..., Any] | None = None,
+    builtin_paints: dict | None = None,
+) -> FastAPI:
     """Build the app.
 
     Parameters
@@ -56,13 +67,15 @@ def create_app(settings: Settings | None = None, make_renderer: Callable[..., An
     make_renderer : callable, optional
         ``make_renderer(paints=<id -> PaintFile>)`` -> renderer; default: the class named by
         ``settings.renderer`` (the real :class:`server.render.renderer.Renderer`).
+    builtin_paints : dict, optional
+        id -> PaintFile of the read-only catalog; default: ``server.paint.catalog``.
     """
     settings = settings or Settings()
-    catalog = Catalog(settings.database_path, load_builtin_paints())
+    catalog = Catalog(settings.database_path, load_builtin_paints() if builtin_paints is None else builtin_paints)
     assets = AssetRegistry(catalog, settings.resolved_upload_dir())
     metrics = Metrics()
     if make_renderer is None:
-        factory = lambda: renderer_factory(settings, catalog.paint)()  # noqa: E731  (resolved on the GL thread)
+        factory = lambda: renderer_factory(settings, catalog.paint, environments=load_environment)()  # noqa: E731
     else:
         factory = lambda: make_renderer(paints=catalog.paint)  # noqa: E731
     gl = GLThread(settings, metrics, factory, resolve=assets.resolve)

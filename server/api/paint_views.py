@@ -42,16 +42,25 @@ def _plain(value: Any) -> Any:
 
 
 def flop(paint: PaintFile) -> dict:
-    """L*a*b* at the standard aspecular angles and the flop index (``server.paint.flop``)."""
-    module = _module("flop")
-    report = module.flop_report(paint)
-    return {"id": paint.id, **_plain(report)}
+    """L*a*b* (and C*, h) at the standard aspecular angles and the flop index (``server.paint.flop``)."""
+    report = _module("flop").flop_report(paint)
+    return {"id": paint.id, **_plain(report.as_dict())}
 
 
 def compare(paints: list[PaintFile]) -> dict:
-    """ΔE00 between every pair of ``paints`` at each standard geometry."""
-    module = _module("flop")
-    return {"paints": [p.id for p in paints], **_plain(module.compare_paints(paints))}
+    """ΔE00 between every pair of ``paints`` at each standard geometry, as arrays and as table rows."""
+    result = _plain(_module("flop").compare(paints))
+    ids = [p.id for p in paints]
+    dE = result["delta_E"]
+    rows = [
+        {
+            "geometry": f"45as{a:g}",
+            "aspecular_deg": a,
+            "delta_E_2000": {f"{ids[i]}|{ids[j]}": dE[i][j][k] for i in range(len(ids)) for j in range(i + 1, len(ids))},
+        }
+        for k, a in enumerate(result["aspecular_deg"])
+    ]
+    return {"paints": ids, **result, "rows": rows}
 
 
 def texture_png(paint: PaintFile, kind: str) -> bytes:
@@ -80,7 +89,21 @@ def texture_png(paint: PaintFile, kind: str) -> bytes:
     return buffer.getvalue()
 
 
-def import_csv(data: bytes, filename: str) -> PaintFile:
-    """An instrument CSV export -> a validated paint (``server.paint.importer``)."""
+def import_csv(data: bytes, filename: str) -> list[PaintFile]:
+    """An instrument CSV export -> validated paints, one per ``sample`` (``server.paint.importer``).
+
+    Raises
+    ------
+    ApiError
+        422 naming ``file``, the line and the CSV field (``file:12:L``).
+    """
     module = _module("importer")
-    return module.import_csv_bytes(data, source=filename)
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ApiError(422, "file", f"not UTF-8 text: {exc}") from None
+    try:
+        return module.read_csv(filename or "upload.csv", text=text)
+    except module.CsvImportError as exc:
+        where = f"file:{exc.line}:{exc.field}" if exc.line else f"file:{exc.field}"
+        raise ApiError(422, where, exc.reason) from None

@@ -122,10 +122,13 @@ class GLThread:
             self._cond.notify_all()
 
     def remove_session(self, session: Session) -> None:
+        """Stop serving ``session`` and free the GPU copies of paints no other session shows."""
         with self._cond:
             if session in self._sessions:
                 self._sessions.remove(session)
+            in_use = {p for s in self._sessions for p in s.state.paints}
             self._cond.notify_all()
+        self.forget_paints([p for p in session.state.paints if p not in in_use])
 
     def wake(self) -> None:
         """Something changed (state, ack, new stream): look for work now."""
@@ -142,6 +145,19 @@ class GLThread:
             self._calls.append((fn, future))
             self._cond.notify_all()
         return future
+
+    def forget_paints(self, paint_ids: list[str]) -> None:
+        """Free the renderer's GPU copies of these paints (edited, deleted, or no longer shown)."""
+        if self._renderer is None or not paint_ids:
+            return
+        ids = list(paint_ids)
+
+        def release(renderer: Any) -> None:
+            release_paints = getattr(renderer, "release_paints", None)
+            if release_paints is not None:
+                release_paints(ids)
+
+        self.call(release)
 
     def render_image(self, state: SceneState, quality: str = "still") -> Future:
         """A frame of ``state`` outside any stream (snapshot, swatch): Future[(H, W, 3) uint8]."""

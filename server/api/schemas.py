@@ -40,19 +40,34 @@ class PaintsPublic(BaseModel):
     count: int = Field(description="matches in all, before paging")
 
 
+class FlopGeometry(BaseModel):
+    name: str = Field(description="e.g. '45as15'")
+    aspecular_deg: float
+    L: float
+    a: float
+    b: float
+    C: float
+    h_deg: float
+
+
 class FlopPublic(BaseModel):
     id: str
-    flop_index: float | None = Field(description="X-Rite flop index 2.69 (L*15 - L*110)^1.11 / L*45^0.86")
-    angles: list[dict[str, Any]] = Field(description="L*a*b* (and C*, h) at the standard aspecular angles")
+    incidence_deg: float
+    geometries: list[FlopGeometry] = Field(description="CIELAB (D65, 10 deg) of the reflectance factor at each standard angle")
+    flop_index: float = Field(description="X-Rite flop index 2.69 (L*15 - L*110)^1.11 / L*45^0.86")
 
 
 class CompareRow(BaseModel):
     geometry: str = Field(description="standard geometry name, e.g. '45as15'")
+    aspecular_deg: float
     delta_E_2000: dict[str, float] = Field(description="'a|b' -> CIEDE2000 between paints a and b")
 
 
 class ComparePublic(BaseModel):
     paints: list[str]
+    aspecular_deg: list[float]
+    Lab: list[list[list[float]]] = Field(description="(paint, geometry, L*a*b*)")
+    delta_E: list[list[list[float]]] = Field(description="(paint i, paint j, geometry): ΔE00, symmetric")
     rows: list[CompareRow]
 
 

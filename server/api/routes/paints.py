@@ -12,7 +12,7 @@ from server.api.deps import ServicesDep
 from server.api.errors import ApiError
 from server.api.schemas import FlopPublic, PaintCreate, PaintPublic, PaintsPublic
 from server.catalog import PaintRecord
-from server.paint.schema import PaintKind, PaintValidationError, parse_paint
+from server.paint.schema import PaintKind, parse_paint
 
 router = APIRouter(prefix="/api/paints", tags=["paints"])
 
@@ -57,18 +57,17 @@ async def create_paint(request: Request, services: ServicesDep) -> PaintPublic:
     return public(record, full=True)
 
 
-@router.post("/import", status_code=201, response_model=PaintPublic, response_model_exclude_none=True)
-async def import_paint(file: UploadFile, services: ServicesDep) -> PaintPublic:
-    """A multi-angle instrument CSV export (``docs/paint-format.md``), stored as a user paint."""
+@router.post("/import", status_code=201, response_model=PaintsPublic, response_model_exclude_none=True)
+async def import_paints(file: UploadFile, services: ServicesDep) -> PaintsPublic:
+    """A multi-angle instrument CSV export (``docs/paint-format.md``), stored as user paints
+    (one per ``sample`` column value). All or none: a clash with an existing id stores nothing."""
     data = await file.read()
-    try:
-        paint = await asyncio.to_thread(paint_views.import_csv, data, file.filename or "upload.csv")
-    except PaintValidationError as exc:
-        raise ApiError(422, [(f"file.{f}" if not f.startswith("(") else "file", r) for f, r in exc.errors]) from None
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise ApiError(422, "file", str(exc)) from None
-    record = await asyncio.to_thread(services.catalog.create, paint)
-    return public(record, full=True)
+    paints = await asyncio.to_thread(paint_views.import_csv, data, file.filename or "upload.csv")
+    taken = [p.id for p in paints if services.catalog.exists(p.id)]
+    if taken:
+        raise ApiError(409, "id", f"paint id(s) {', '.join(taken)} already exist; add an '# id:' line to the CSV")
+    records = [await asyncio.to_thread(services.catalog.create, p) for p in paints]
+    return PaintsPublic(data=[public(r, full=True) for r in records], count=len(records))
 
 
 @router.get("/{paint_id}", response_model=PaintPublic, response_model_exclude_none=True)
@@ -80,6 +79,7 @@ def get_paint(paint_id: str, services: ServicesDep) -> PaintPublic:
 async def replace_paint(paint_id: str, request: Request, services: ServicesDep) -> PaintPublic:
     paint = await read_paint(request)
     record = await asyncio.to_thread(services.catalog.update, paint_id, paint)
+    services.gl.forget_paints([paint_id])
     return public(record, full=True)
 
 
@@ -89,6 +89,7 @@ async def delete_paint(paint_id: str, services: ServicesDep) -> Response:
     if in_use:
         raise ApiError(409, "id", f"'{paint_id}' is shown in {len(in_use)} open session(s); change their paints first")
     await asyncio.to_thread(services.catalog.delete, paint_id)
+    services.gl.forget_paints([paint_id])
     return Response(status_code=204)
 
 

@@ -1,0 +1,217 @@
+"""Fixtures of the server tests: paints, an app on a temporary database, a real uvicorn on a free port.
+
+Frames come from the real :class:`server.render.renderer.Renderer` when this build has it. Until
+the renderer lands, :class:`GLStandIn` draws real GL frames (an EGL context on the GL thread, a
+framebuffer cleared to the paint's display colour where the paint shows); it exists only here
+and is never a product path.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import importlib
+import json
+import socket
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import simplejpeg
+
+from server.api.app import create_app
+from server.api.frames import unpack_frame
+from server.paint import colorimetry
+from server.paint.schema import PaintFile, parse_paint
+from server.scene import SceneState
+from server.settings import Settings
+
+#: Test frames are small so that llvmpipe renders them in milliseconds.
+FRAME_W, FRAME_H = 160, 120
+
+
+def _has_real_renderer() -> bool:
+    """The renderer and the texture bake it needs are both in this build."""
+    for module in ("server.render.renderer", "server.paint.bake"):
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            if exc.name != module:
+                raise
+            return False
+    return True
+
+
+REAL_RENDERER = _has_real_renderer()
+
+
+def solid_paint(paint_id: str, lab: tuple[float, float, float], name: str | None = None, kind: str = "solid") -> PaintFile:
+    """A solid paint measured flat (the same L*a*b* at every MA-T6 aspecular angle but a brighter specular)."""
+    L, a, b = lab
+    samples = [
+        {"incidence": 45.0, "aspecular": asp, "L": min(L * gain, 999.0), "a": a, "b": b}
+        for asp, gain in ((-15.0, 1.05), (15.0, 1.1), (25.0, 1.02), (45.0, 1.0), (75.0, 0.98), (110.0, 0.97))
+    ]
+    body = {
+        "id": paint_id, "name": name or paint_id, "kind": kind, "maker": "Test", "code": paint_id.upper(),
+        "source": {"kind": "measured", "citation": "test fixture"},
+        "measurement": {"multi_angle": [{"instrument": "MA-T6", "samples": samples}]},
+    }  # fmt: skip
+    if kind in ("metallic", "pearl"):
+        body["flakes"] = {"size_um": 20.0, "coverage": 0.3, "sparkle": 0.0}
+    return parse_paint(body)
+
+
+#: Paints of the tests: CIELAB of well-known solid colours (red: L 42 a 62 b 40 is a signal red).
+RED = solid_paint("test-red", (42.0, 62.0, 40.0), "Test red")
+BLUE = solid_paint("test-blue", (35.0, 15.0, -55.0), "Test blue")
+GREY = solid_paint("test-grey", (60.0, 0.0, 0.0), "Test grey")
+BUILTINS = {p.id: p for p in (RED, BLUE)}
+
+
+def paint_json(paint: PaintFile) -> dict:
+    return json.loads(paint.model_dump_json(exclude_none=True))
+
+
+class GLStandIn:
+    """Real GL frames before the real renderer exists: see the module docstring."""
+
+    def __init__(self, paints, interactive_scale: float = 0.5):
+        from server.render.context import create_context
+
+        self.paints = paints
+        self.interactive_scale = interactive_scale
+        self.ctx = create_context()
+
+    def render(self, state: SceneState, quality: str = "interactive") -> np.ndarray:
+        scale = self.interactive_scale if quality == "interactive" else 1.0
+        vp = state.viewport
+        w = max(1, round(vp.width_px * vp.device_pixel_ratio * scale))
+        h = max(1, round(vp.height_px * vp.device_pixel_ratio * scale))
+        fbo = self.ctx.simple_framebuffer((w, h), components=3)
+        fbo.use()
+        fbo.clear(0.2, 0.2, 0.2)
+        # the painted area moves with the camera azimuth, so camera changes change pixels
+        x0 = int((0.25 + 0.2 * np.sin(np.radians(state.camera.azimuth_deg))) * w)
+        n = len(state.paints)
+        for i, pid in enumerate(state.paints):
+            lab = [s for s in self.paints(pid).measurement.multi_angle[0].samples if s.aspecular == 45.0][0]
+            rgb = colorimetry.display_encode(colorimetry.lab_to_linear_rgb([lab.L, lab.a, lab.b]), state.exposure_ev)
+            left = x0 + i * (w // 2) // n
+            self.ctx.scissor = (left, h // 4, max(1, (w // 2) // n), h // 2)
+            fbo.clear(*rgb)
+        self.ctx.scissor = None
+        data = fbo.read(components=3)
+        fbo.release()
+        return np.frombuffer(data, np.uint8).reshape(h, w, 3)[::-1].copy()
+
+    def release(self) -> None:
+        self.ctx.release()
+
+
+def make_renderer_for_tests():
+    """None (the app builds the real renderer) or the GL stand-in."""
+    return None if REAL_RENDERER else GLStandIn
+
+
+def make_settings(tmp_path: Path, **overrides) -> Settings:
+    values = dict(database_path=tmp_path / "clearcoat.db", still_delay_ms=80.0, renderer_idle_release_s=600.0)
+    values.update(overrides)
+    return Settings(**values)
+
+
+def small_state(paint_id: str = "test-red", **extra) -> dict:
+    state = {
+        "paints": [paint_id], "mesh": "sphere",
+        "camera": {"azimuth_deg": 30.0, "elevation_deg": 10.0, "distance_m": 2.2, "target_m": [0.0, 0.5, 0.0]},
+        "viewport": {"width_px": FRAME_W, "height_px": FRAME_H, "device_pixel_ratio": 1.0},
+    }  # fmt: skip
+    state.update(extra)
+    return state
+
+
+@pytest.fixture
+def settings(tmp_path: Path) -> Settings:
+    return make_settings(tmp_path)
+
+
+@pytest.fixture
+def app(settings: Settings):
+    return create_app(settings, make_renderer=make_renderer_for_tests(), builtin_paints=BUILTINS)
+
+
+@pytest.fixture
+def client(app):
+    from fastapi.testclient import TestClient
+
+    with TestClient(app) as c:
+        yield c
+
+
+class LiveServer:
+    """The app under a real uvicorn (per-message deflate off, as ``serve`` runs it) on a free port."""
+
+    def __init__(self, app):
+        import uvicorn
+
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        config = uvicorn.Config(app, log_level="warning", ws_per_message_deflate=False, lifespan="on")
+        self.server = uvicorn.Server(config)
+        self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]}, daemon=True)
+
+    @property
+    def http(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    @property
+    def ws(self) -> str:
+        return f"ws://127.0.0.1:{self.port}"
+
+    def __enter__(self) -> "LiveServer":
+        self.thread.start()
+        deadline = time.monotonic() + 20
+        while not self.server.started:
+            if time.monotonic() > deadline or not self.thread.is_alive():
+                raise RuntimeError("uvicorn did not start")
+            time.sleep(0.02)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.server.should_exit = True
+        self.thread.join(20)
+        self.sock.close()
+
+
+@pytest.fixture
+def live(app):
+    with LiveServer(app) as server:
+        yield server
+
+
+def decode(message: bytes):
+    """(header, (H, W, 3) uint8 image) of a binary frame message."""
+    header, jpeg = unpack_frame(message)
+    return header, simplejpeg.decode_jpeg(jpeg, colorspace="RGB")
+
+
+async def next_frame(ws, timeout_s: float = 15.0):
+    """The next binary frame on a websockets connection (JSON messages in between are returned too)."""
+    texts = []
+    deadline = time.monotonic() + timeout_s
+    while True:
+        message = await asyncio.wait_for(ws.recv(), max(0.01, deadline - time.monotonic()))
+        if isinstance(message, bytes):
+            header, image = decode(message)
+            return header, image, texts
+        texts.append(json.loads(message))
+
+
+def painted_mean(image: np.ndarray, background: np.ndarray | None = None) -> np.ndarray:
+    """Mean colour of the pixels that differ from the corner (background) colour."""
+    bg = image[0, 0].astype(int) if background is None else background
+    mask = np.abs(image.astype(int) - bg).sum(axis=-1) > 30
+    assert mask.sum() > 0.02 * mask.size, "no painted pixels in the frame"
+    return image[mask].mean(axis=0)

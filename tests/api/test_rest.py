@@ -1,0 +1,178 @@
+"""REST endpoints through TestClient: catalog, sessions, snapshots, limits and the error shape."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+import io
+
+from server.api.app import create_app
+from server.paint import colorimetry
+from tests.api.conftest import BUILTINS, FRAME_H, FRAME_W, GREY, RED, make_renderer_for_tests, make_settings, paint_json, small_state
+
+
+def fields(response) -> list[str]:
+    body = response.json()
+    assert set(body) == {"detail"} and all(set(d) == {"field", "reason"} and d["reason"] for d in body["detail"])
+    return [d["field"] for d in body["detail"]]
+
+
+def test_health_and_metrics(client):
+    assert client.get("/healthz").json()["status"] == "ok"
+    text = client.get("/metrics").text
+    for name in ("clearcoat_frames_total", "clearcoat_render_seconds", "clearcoat_encode_seconds", "clearcoat_sessions", "clearcoat_dropped_frames_total"):
+        assert name in text
+
+
+def test_paint_crud(client):
+    listing = client.get("/api/paints").json()
+    assert listing["count"] == 2 and {p["id"] for p in listing["data"]} == set(BUILTINS)
+    r = client.post("/api/paints", json=paint_json(GREY))
+    assert r.status_code == 201 and r.json()["builtin"] is False and r.json()["paint"]["id"] == "test-grey"
+    assert client.get("/api/paints", params={"q": "grey"}).json()["count"] == 1
+    assert client.get("/api/paints", params={"kind": "metallic"}).json()["count"] == 0
+    page = client.get("/api/paints", params={"offset": 1, "limit": 1}).json()
+    assert page["count"] == 3 and len(page["data"]) == 1
+    changed = paint_json(GREY) | {"name": "Grey two"}
+    assert client.put("/api/paints/test-grey", json=changed).json()["name"] == "Grey two"
+    assert client.delete("/api/paints/test-grey").status_code == 204
+    assert client.get("/api/paints/test-grey").status_code == 404
+
+
+def test_builtin_refuses_with_reason(client):
+    for r in (client.put("/api/paints/test-red", json=paint_json(RED)), client.delete("/api/paints/test-red"), client.post("/api/paints", json=paint_json(RED))):
+        assert r.status_code == 409 and fields(r) == ["id"] and "built-in" in r.json()["detail"][0]["reason"]
+
+
+@pytest.mark.parametrize(
+    "body, field",
+    [
+        (b'{"id": "x"', "(file)"),  # not JSON
+        (b"[1, 2]", "(file)"),  # not an object
+        (json.dumps(paint_json(GREY) | {"kind": "glitter"}).encode(), "kind"),
+        (json.dumps(paint_json(GREY) | {"id": "Bad Id!"}).encode(), "id"),
+        (json.dumps(paint_json(GREY)).replace('"L": 60.0', '"L": NaN', 1).encode(), "(file)"),
+        (json.dumps(paint_json(GREY)).replace('"L": 60.0', '"L": Infinity', 1).encode(), "(file)"),
+        (json.dumps(paint_json(GREY)).replace('"L": 60.0', '"L": 1e999', 1).encode(), "measurement.multi_angle[0].samples[3].L"),
+    ],
+)
+def test_bad_paint_names_field(client, body, field):
+    r = client.post("/api/paints", content=body, headers={"content-type": "application/json"})
+    assert r.status_code == 422
+    assert field in fields(r)
+    assert client.get("/healthz").status_code == 200
+
+
+def test_body_cap(tmp_path):
+    settings = make_settings(tmp_path, max_body_bytes=2048)
+    from fastapi.testclient import TestClient
+
+    with TestClient(create_app(settings, make_renderer_for_tests(), BUILTINS)) as c:
+        r = c.post("/api/paints", content=b"{" + b" " * 5000 + b"}", headers={"content-type": "application/json"})
+        assert r.status_code == 413 and fields(r) == ["(body)"]
+
+        def chunks():  # no Content-Length: counted as it arrives
+            for _ in range(10):
+                yield b" " * 1000
+
+        r = c.post("/api/paints", content=chunks(), headers={"content-type": "application/json"})
+        assert r.status_code == 413
+        assert c.get("/api/paints").status_code == 200
+
+
+def test_session_lifecycle(client):
+    r = client.post("/api/sessions", json=small_state())
+    assert r.status_code == 201
+    sid, url = r.json()["id"], r.json()["stream_url"]
+    assert url == f"/api/sessions/{sid}/stream"
+    r = client.patch(f"/api/sessions/{sid}", json={"camera": {"fov_deg": 50.0}})
+    assert r.status_code == 200 and r.json()["state"]["camera"]["fov_deg"] == 50.0 and r.json()["version"] == 2
+    assert r.json()["state"]["camera"]["azimuth_deg"] == 30.0  # merged, not replaced
+    got = client.get(f"/api/sessions/{sid}").json()
+    assert got["state"]["camera"]["fov_deg"] == 50.0
+    assert client.delete(f"/api/sessions/{sid}").status_code == 204
+    assert client.get(f"/api/sessions/{sid}").status_code == 404
+
+
+@pytest.mark.parametrize(
+    "patch, field",
+    [
+        ({"camera": {"fov_deg": 500}}, "camera.fov_deg"),
+        ({"camera": {"distance_m": -1}}, "camera.distance_m"),
+        ({"paints": ["no-such-paint"]}, "paints[0]"),
+        ({"mesh": "teapot"}, "mesh"),
+        ({"environment": "moon"}, "environment"),
+        ({"viewport": {"width_px": 99999}}, "viewport.width_px"),
+        ({"lights": [{"azimuth_deg": 0}]}, "lights[0].elevation_deg"),
+        ({"wobble": 1}, "wobble"),
+    ],
+)
+def test_bad_state_names_field(client, patch, field):
+    sid = client.post("/api/sessions", json=small_state()).json()["id"]
+    r = client.patch(f"/api/sessions/{sid}", json=patch)
+    assert r.status_code == 422 and field in fields(r)
+    assert client.get(f"/api/sessions/{sid}").json()["version"] == 1  # nothing applied
+
+
+def test_nan_in_state_refused(client):
+    sid = client.post("/api/sessions", json=small_state()).json()["id"]
+    r = client.patch(f"/api/sessions/{sid}", content=b'{"camera": {"fov_deg": NaN}}', headers={"content-type": "application/json"})
+    assert r.status_code == 422 and fields(r) == ["(body)"]
+
+
+def test_session_limit_is_503(tmp_path):
+    from fastapi.testclient import TestClient
+
+    with TestClient(create_app(make_settings(tmp_path, max_sessions=2), make_renderer_for_tests(), BUILTINS)) as c:
+        for _ in range(2):
+            assert c.post("/api/sessions", json=small_state()).status_code == 201
+        r = c.post("/api/sessions", json=small_state())
+        assert r.status_code == 503 and "max_sessions" in r.json()["detail"][0]["reason"]
+        assert "clearcoat_sessions_refused_total 1.0" in c.get("/metrics").text
+
+
+def test_idle_session_expires(tmp_path):
+    import time
+    from fastapi.testclient import TestClient
+
+    with TestClient(create_app(make_settings(tmp_path, session_idle_timeout_s=0.2), make_renderer_for_tests(), BUILTINS)) as c:
+        sid = c.post("/api/sessions", json=small_state()).json()["id"]
+        deadline = time.monotonic() + 5
+        while c.get("/api/sessions").json()["count"] and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert c.get("/api/sessions").json()["count"] == 0
+        assert c.get(f"/api/sessions/{sid}").status_code == 404
+
+
+def test_snapshot_size_colour_and_cap(client):
+    sid = client.post("/api/sessions", json=small_state()).json()["id"]
+    r = client.get(f"/api/sessions/{sid}/snapshot.png", params={"width": 96, "height": 64})
+    assert r.status_code == 200 and r.headers["content-type"] == "image/png"
+    image = np.asarray(Image.open(io.BytesIO(r.content)).convert("RGB"))
+    assert image.shape == (64, 96, 3)
+    r = client.get(f"/api/sessions/{sid}/snapshot.png")
+    assert Image.open(io.BytesIO(r.content)).size == (FRAME_W, FRAME_H)
+    r = client.get(f"/api/sessions/{sid}/snapshot.png", params={"width": 10000, "height": 64})
+    assert r.status_code == 422 and fields(r) == ["width"]
+    r = client.get(f"/api/sessions/{sid}/snapshot.png", params={"width": 0})
+    assert r.status_code == 422 and fields(r) == ["width"]
+
+
+def test_user_paint_survives_restart(tmp_path):
+    from fastapi.testclient import TestClient
+
+    settings = make_settings(tmp_path)
+    with TestClient(create_app(settings, make_renderer_for_tests(), BUILTINS)) as c:
+        assert c.post("/api/paints", json=paint_json(GREY)).status_code == 201
+    with TestClient(create_app(settings, make_renderer_for_tests(), BUILTINS)) as c:
+        r = c.get("/api/paints/test-grey")
+        assert r.status_code == 200 and r.json()["paint"] == paint_json(GREY)
+
+
+def test_compare_validates_ids(client):
+    assert fields(client.get("/api/compare", params={"paints": "test-red"})) == ["paints"]
+    assert client.get("/api/compare", params={"paints": "test-red,nope"}).status_code == 404
+    assert client.get("/api/compare", params={"paints": "test-red,test-red"}).status_code == 422
