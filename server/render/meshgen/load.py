@@ -39,6 +39,9 @@ CAR_LENGTH_M = 4.5
 #: Length is put along Z when the X extent exceeds the Z extent by this factor (5% keeps a
 #: near-square object, e.g. a shader ball, as authored).
 ROTATE_RATIO = 1.05
+#: A part counts as "on the car" (grounds and scales it) when its horizontal bounds stay within
+#: the painted parts' bounds grown by 10% (mirrors and wheels stick out a few cm on a 2 m car).
+FOOTPRINT_MARGIN = 0.10
 
 
 def load_mesh_file(path: Path, paint_part: str | None = None) -> Mesh:
@@ -88,7 +91,8 @@ def load_mesh_file(path: Path, paint_part: str | None = None) -> Mesh:
     has_uv = all(p.uvs is not None for p in parts)
     uvs = np.concatenate([p.uvs for p in parts]) if has_uv else None
 
-    positions, normals = _frame(positions, normals, paint > 0.5, repairs)
+    framing = np.concatenate([np.full(len(p.positions), keep) for p, keep in zip(parts, _framing_parts(parts, painted))])
+    positions, normals = _frame(positions, normals, framing, repairs)
     for note in repairs:
         log.info("%s: %s", path, note)
     return make_mesh(
@@ -176,8 +180,28 @@ def _vertex_colours(visual, n_vertices: int) -> np.ndarray | None:
     return colours[:, :3] if len(colours) == n_vertices else None
 
 
+def _framing_parts(parts: list[Part], painted: list[np.ndarray]) -> list[bool]:
+    """Which parts decide the framing: those with paint, and those inside their footprint.
+
+    A part that reaches outside the painted parts' horizontal footprint (by FOOTPRINT_MARGIN of
+    its size) is scenery, e.g. the ToyCar's display cloth, and must not set the ground or scale.
+    """
+    with_paint = [bool((p > 0.5).any()) for p in painted]
+    if not any(with_paint):
+        return [True] * len(parts)
+    region = np.concatenate([p.positions for p, w in zip(parts, with_paint) if w])
+    lo, hi = region.min(axis=0), region.max(axis=0)
+    margin = FOOTPRINT_MARGIN * (hi - lo)
+    inside = []
+    for part, w in zip(parts, with_paint):
+        plo, phi = part.positions.min(axis=0), part.positions.max(axis=0)
+        within = bool(np.all(plo[[0, 2]] >= (lo - margin)[[0, 2]]) and np.all(phi[[0, 2]] <= (hi + margin)[[0, 2]]))
+        inside.append(w or within)
+    return inside
+
+
 def _frame(positions: np.ndarray, normals: np.ndarray, painted: np.ndarray, repairs: list[str]):
-    """Turn, scale and place the mesh from the bounds of its painted region (all if none)."""
+    """Turn, scale and place the mesh from the bounds of the framing vertices (all if none)."""
     region = positions[painted] if painted.any() else positions
     lo, hi = region.min(axis=0), region.max(axis=0)
     extent = hi - lo

@@ -1,0 +1,130 @@
+"""The sedan's body shell: cross-sections lofted along Z, split into paint and glass.
+
+Each station z has one closed cross-section: a right half from the underbody centre to the
+roof (or hood / trunk) centre through 15 control points, mirrored to the left. The control
+points come from the profile curves (:mod:`server.render.meshgen.profiles`); the curve through
+them is piecewise-cubic Hermite in chord length with a fixed sample count per segment, so the
+same grid line is the same feature (belt, roof rail, arch lip) at every station and the glass
+edges lie on grid lines. All curves are C1, so normals are continuous everywhere on the paint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from server.render.meshgen import profiles as pf
+
+#: Control points of the right half, bottom centre to top centre, and how many samples each
+#: segment gets. Denser where the section turns (sill, shoulder, roof rail).
+SEGMENT_NAMES = (
+    "floor", "well_inner", "well_ceiling", "arch_lip", "lower_door", "door", "shoulder", "belt_ledge",
+    "side_glass", "roof_rail", "roof_edge", "roof",
+)
+SEGMENT_SAMPLES = (6, 5, 6, 4, 7, 7, 6, 5, 10, 8, 6, 10)
+#: Side glass leans in by this angle from vertical (tumblehome; 20-30 deg on sedans).
+TUMBLEHOME_DEG = 24.0
+
+
+@dataclass
+class BodyGrid:
+    """The lofted body as a (stations, ring) grid of points, and each quad's part.
+
+    positions : (S, R, 3) metres; ring index 0 is the underbody centre, R/2 - ... the roof centre.
+    glass : (S-1, R) bool, quad between stations k, k+1 and ring points i, i+1 (mod R) is glass.
+    """
+
+    positions: np.ndarray
+    glass: np.ndarray
+    segment_of_ring: np.ndarray  # (R,) index into SEGMENT_NAMES of the segment starting at ring point i
+
+
+def _control_points(z: float) -> np.ndarray:
+    """(13, 2) (x, y) control points of the right half-section at station z, metres.
+
+    x before the plan-view scale; the last point is the top centre (x = 0).
+    """
+    W = pf.HALF_WIDTH_M + float(pf.flare(z))
+    yb = float(pf.bottom_y(z))
+    arch = float(pf.arch_height(z))
+    lip = yb + arch + 0.025  # arch lip: 25 mm of fender edge above the well ceiling
+    lower = float(pf.smooth_max(pf.shoulder_y(z) - 0.17, lip + 0.03))
+    shoulder = float(pf.smooth_max(pf.shoulder_y(z), lower + 0.035))
+    belt = float(pf.smooth_max(pf.belt_y(z), shoulder + 0.04))
+    top = float(pf.smooth_max(pf.top_y(z), belt + 0.035))
+    h = top - belt  # greenhouse (or hood crown) height above the belt
+    ledge_x = W - 0.055  # the belt ledge steps in to the glass base
+    glass_height = max(h - 0.09, 0.0)
+    rail_x = ledge_x - np.tan(np.radians(TUMBLEHOME_DEG)) * glass_height
+    crown = min(0.35 * h, 0.04)
+    return np.array([
+        (0.00, yb),                      # underbody centre
+        (0.55 * W, yb),                  # floor to the wheel-well inner wall
+        (0.66 * W, yb + arch * 0.97),    # well inner wall top (over a wheel) / floor edge (elsewhere)
+        (0.93 * W, yb + arch + 0.004),   # well ceiling out to the lip
+        (0.985 * W, lip),                # arch lip / sill
+        (0.995 * W, lower),              # lower door
+        (1.000 * W, shoulder),           # shoulder line: the widest point
+        (0.975 * W, belt),               # belt line
+        (ledge_x, belt + min(0.3 * h, 0.02)),  # glass base (belt ledge)
+        (rail_x, top - min(0.5 * h, 0.07)),    # roof rail (top of the side glass)
+        (rail_x - 0.06 - 0.1 * h, top - 0.2 * crown),  # roof edge
+        (0.45 * rail_x, top - 0.02 * crown),
+        (0.00, top + 0.0 * crown),       # roof / hood / trunk centre
+    ])
+
+
+def _half_section(z: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sampled right half at station z: (N, 2) points and (N,) segment index of each sample."""
+    points = _control_points(z)
+    points[:, 0] *= pf.plan_scale(z)
+    # Mirror the neighbours of both centre points, so the curve crosses x = 0 level (no ridge).
+    padded = np.concatenate([points[1:2] * (-1, 1), points, points[-2:-1] * (-1, 1)])
+    chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(padded, axis=0), axis=1))])
+    chord += np.arange(len(chord)) * 1e-9  # strictly increasing even where points coincide at the nose
+    x = PchipInterpolator(chord, padded[:, 0])
+    y = PchipInterpolator(chord, padded[:, 1])
+    knots = chord[1:-1]
+    samples, segment = [], []
+    # Segment boundaries sit on fixed samples: the same ring index is the same feature at every z.
+    for index, count in enumerate(SEGMENT_SAMPLES):
+        t = np.linspace(knots[index], knots[index + 1], count, endpoint=False)
+        samples.append(t)
+        segment.extend([index] * count)
+    t = np.concatenate(samples + [knots[-1:]])
+    segment.append(len(SEGMENT_SAMPLES) - 1)
+    return np.stack([x(t), y(t)], axis=1), np.array(segment)
+
+
+def loft(n_stations: int) -> BodyGrid:
+    """Loft the body over ``n_stations`` stations; the ring is the right half and its mirror."""
+    zs = pf.stations(n_stations)
+    halves = [_half_section(z) for z in zs]
+    segment_half = halves[0][1]
+    n_half = len(segment_half)
+    # Ring: right half from bottom centre to top centre, then the left half back (centres shared).
+    ring_order = np.concatenate([np.arange(n_half), np.arange(n_half - 2, 0, -1)])
+    mirror = np.concatenate([np.ones(n_half), -np.ones(n_half - 2)])
+    positions = np.empty((n_stations, len(ring_order), 3))
+    for k, (half, _) in enumerate(halves):
+        positions[k, :, 0] = half[ring_order, 0] * mirror
+        positions[k, :, 1] = half[ring_order, 1]
+        positions[k, :, 2] = zs[k]
+    # The segment a quad belongs to: for the left half, the right-half segment it mirrors.
+    segment_ring = np.concatenate([segment_half[: n_half - 1], segment_half[ring_order[n_half - 1 :] - 1]])
+    glass = _glass_quads(zs, positions, segment_ring)
+    return BodyGrid(positions=positions, glass=glass, segment_of_ring=segment_ring)
+
+
+def _glass_quads(zs: np.ndarray, positions: np.ndarray, segment_ring: np.ndarray) -> np.ndarray:
+    names = np.array(SEGMENT_NAMES)[segment_ring]
+    z_mid = 0.5 * (zs[1:] + zs[:-1])[:, None]
+    windshield = (z_mid < pf.WINDSHIELD_Z[0]) & (z_mid > pf.WINDSHIELD_Z[1])
+    rear = (z_mid < pf.REAR_WINDOW_Z[0]) & (z_mid > pf.REAR_WINDOW_Z[1])
+    greenhouse = (pf.top_y(z_mid) - pf.belt_y(z_mid)) > pf.SIDE_GLASS_MIN_HEIGHT_M
+    b_pillar = np.abs(z_mid - pf.B_PILLAR_Z) < pf.B_PILLAR_HALF_M
+    screens = np.isin(names, ("roof_edge", "roof"))[None, :] & (windshield | rear)
+    side = (names == "side_glass")[None, :] & greenhouse & ~b_pillar
+    return screens | side

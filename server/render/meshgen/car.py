@@ -1,0 +1,130 @@
+"""The built-in sedan: body paint, glass, tyres and trim, written as one GLB.
+
+``python tools/make_car.py`` (or :func:`write_car`) regenerates ``meshes/car.glb``; the output
+depends only on the constants in :mod:`~server.render.meshgen.profiles`,
+:mod:`~server.render.meshgen.body` and :mod:`~server.render.meshgen.wheels` (no randomness).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from server.render.meshgen import body as body_mod
+from server.render.meshgen import wheels
+from server.render.meshgen.grid import grid_faces, orient_closed, smooth, weld
+
+#: 181 stations x 148 ring points: ~52,000 painted triangles, the paper's Table 1 mesh size.
+BODY_STATIONS = 181
+#: Lights and grille sit this far proud of the paint, along the body normal (no z-fighting at
+#: 24-bit depth over a 10 m scene: resolution there is ~1e-6 m).
+TRIM_OFFSET_M = 0.003
+
+GLASS_ALBEDO = (0.015, 0.018, 0.022)  # dark tinted glass over a dark cabin, seen from outside
+TYRE_ALBEDO = (0.025, 0.025, 0.025)  # carbon-black rubber
+HEADLIGHT_ALBEDO = (0.70, 0.72, 0.75)  # clear lens over a chrome reflector
+TAIL_LIGHT_ALBEDO = (0.42, 0.012, 0.012)  # red lens
+GRILLE_ALBEDO = (0.03, 0.03, 0.032)  # black plastic
+
+
+@dataclass
+class CarPart:
+    """One named part: positions (V, 3) m, normals (V, 3) unit, faces (T, 3), albedo (V, 3) linear."""
+
+    name: str
+    positions: np.ndarray
+    normals: np.ndarray
+    faces: np.ndarray
+    albedo: np.ndarray
+
+
+def _sub_mesh(name: str, positions, normals, faces, albedo) -> CarPart:
+    """The vertices ``faces`` use, renumbered."""
+    used, inverse = np.unique(faces.ravel(), return_inverse=True)
+    return CarPart(name, positions[used], normals[used], inverse.reshape(-1, 3), np.broadcast_to(albedo, (len(used), 3)).copy() if np.ndim(albedo) == 1 else albedo[used])
+
+
+def build_car() -> list[CarPart]:
+    """All parts of the car, in the world frame (metres, +Y up, front +Z, wheels on y = 0)."""
+    grid = body_mod.loft(BODY_STATIONS)
+    stations, ring = grid.positions.shape[:2]
+    faces = grid_faces(stations, ring, wrap_rows=False, wrap_columns=True)
+    # grid_faces emits cell (k, i) at k * ring + i for both triangle halves.
+    glass_faces = np.concatenate([grid.glass.ravel(), grid.glass.ravel()])
+    positions, faces, kept, _ = weld(grid.positions.reshape(-1, 3), faces)
+    glass_faces = glass_faces[kept]
+    faces = orient_closed(positions, faces)
+    normals = smooth(positions, faces)  # over the whole shell, so paint and glass meet smoothly
+    parts = [
+        _sub_mesh("paint", positions, normals, faces[~glass_faces], np.array((0.5, 0.5, 0.5))),
+        _sub_mesh("glass", positions, normals, faces[glass_faces], np.array(GLASS_ALBEDO)),
+    ]
+    tyres = [wheels.tyre(c) for c in wheels.wheel_centres()]
+    parts.append(_join("tyres", [(p, n, f, np.broadcast_to(TYRE_ALBEDO, p.shape)) for p, f, n in tyres]))
+    rims = [wheels.rim(c) for c in wheels.wheel_centres()]
+    trim = [(p, n, f, a) for p, f, n, a in rims] + _lamps_and_grille(positions, normals, faces[~glass_faces])
+    parts.append(_join("trim", trim))
+    return parts
+
+
+def _join(name: str, pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]) -> CarPart:
+    offsets = np.cumsum([0] + [len(p) for p, *_ in pieces[:-1]])
+    return CarPart(
+        name,
+        np.concatenate([p for p, *_ in pieces]),
+        np.concatenate([n for _, n, *_ in pieces]),
+        np.concatenate([f + o for (_, _, f, _), o in zip(pieces, offsets)]),
+        np.concatenate([np.asarray(a, dtype=np.float64) for *_, a in pieces]),
+    )
+
+
+def _lamps_and_grille(positions, normals, paint_faces):
+    """Headlights, tail lights and the grille: patches of the paint shell lifted along its normal."""
+    centres = positions[paint_faces].mean(axis=1)
+    face_normal_z = normals[paint_faces].mean(axis=1)[:, 2]
+    x, y, z = np.abs(centres[:, 0]), centres[:, 1], centres[:, 2]
+    regions = [
+        # Headlights: the front corners, between the bumper and the hood line, facing forward.
+        ((z > 1.95) & (y > 0.60) & (y < 0.745) & (x > 0.38) & (face_normal_z > 0.25), HEADLIGHT_ALBEDO),
+        # Tail lights: the rear corners under the trunk lid, facing back.
+        ((z < -2.05) & (y > 0.77) & (y < 0.90) & (x > 0.40) & (face_normal_z < -0.3), TAIL_LIGHT_ALBEDO),
+        # Grille: the lower centre of the nose.
+        ((z > 2.15) & (y > 0.34) & (y < 0.56) & (x < 0.48) & (face_normal_z > 0.6), GRILLE_ALBEDO),
+    ]
+    pieces = []
+    for mask, albedo in regions:
+        if not mask.any():
+            continue
+        part = _sub_mesh("lamp", positions, normals, paint_faces[mask], np.array(albedo))
+        pieces.append((part.positions + TRIM_OFFSET_M * part.normals, part.normals, part.faces, part.albedo))
+    return pieces
+
+
+def write_car(path: str | Path) -> list[CarPart]:
+    """Build the car and write it as GLB with one node per part ('paint', 'glass', 'tyres', 'trim')."""
+    import trimesh
+    from trimesh.visual.material import PBRMaterial
+
+    parts = build_car()
+    scene = trimesh.Scene()
+    for part in parts:
+        mesh = trimesh.Trimesh(
+            part.positions.astype(np.float32), part.faces, vertex_normals=part.normals.astype(np.float32), process=False
+        )
+        if part.name == "trim":
+            # Per-vertex albedo (rims, lamps, grille): glTF COLOR_0 is linear RGB.
+            colours = np.concatenate([np.round(part.albedo * 255), np.full((len(part.albedo), 1), 255)], axis=1)
+            mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=colours.astype(np.uint8))
+        else:
+            albedo = part.albedo[0]
+            mesh.visual = trimesh.visual.TextureVisuals(
+                material=PBRMaterial(name=part.name, baseColorFactor=[*albedo, 1.0], metallicFactor=0.0, roughnessFactor=0.5)
+            )
+        scene.add_geometry(mesh, geom_name=part.name, node_name=part.name)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = trimesh.exchange.gltf.export_glb(scene, include_normals=True)
+    path.write_bytes(data)
+    return parts
