@@ -293,7 +293,7 @@ def build_flakes(paint: PaintFile | Flakes, size: int = 256, seed: int = 0) -> F
 
 
 def _normalize(v: np.ndarray) -> np.ndarray:
-    v = np.asarray(v, dtype=np.float64)
+    v = np.nan_to_num(np.asarray(v, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return np.divide(v, n, out=np.zeros_like(v), where=n > 0)
 
@@ -374,8 +374,8 @@ def flake_factor(
         B = np.cross(N, T)
     H = _normalize(_normalize(V) + _normalize(L))
     hx, hy = np.sum(H * T, axis=-1), np.sum(H * B, axis=-1)
-    uv = np.asarray(uv, dtype=np.float64)
-    lod = np.asarray(lod, dtype=np.float64)
+    uv = np.nan_to_num(np.asarray(uv, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+    lod = np.nan_to_num(np.asarray(lod, dtype=np.float64), nan=0.0, posinf=64.0, neginf=-64.0)
     shape = np.broadcast_shapes(uv.shape[:-1], lod.shape, hx.shape)
     uv, lod = np.broadcast_to(uv, shape + (2,)), np.broadcast_to(lod, shape)
     hx, hy = np.broadcast_to(hx, shape), np.broadcast_to(hy, shape)
