@@ -154,7 +154,7 @@ def _flake_ids(size: int, coverage: float, rng: np.random.Generator) -> np.ndarr
     # Coverage near 1 would need infinitely many: cap at one centre per (r)^2, then the
     # radius threshold below (a quantile of the distance) makes the fraction exact.
     lam = min(-np.log1p(-min(coverage, 0.999)) / (np.pi * radius**2), 1.0 / radius**2)
-    count = max(1, int(rng.poisson(lam * size * size)))
+    count = max(1, int(round(lam * size * size)))  # fixed count: the size does not fluctuate
     centres = rng.uniform(0.0, size, size=(count, 2))
     tree = cKDTree(centres, boxsize=size)
     yy, xx = np.mgrid[0:size, 0:size]
