@@ -143,7 +143,7 @@ def test_bad_specs_name_the_field():
 def test_gloss_mapping_is_monotone_and_bounded():
     gu = np.linspace(0, 100, 21)
     alpha = np.array([coat_alpha_from_gloss(g) for g in gu])
-    assert np.all(np.diff(alpha) < 0) and alpha.min() >= 0.02
+    assert np.all(np.diff(alpha) < 0) and alpha.min() >= 0.03
 
 
 def test_thin_film_hue_turns_with_angle():

@@ -38,18 +38,19 @@ from .merl_abc import _scalar, _triple
 from ..colorimetry import luminance
 from .thinfilm import film_rgb
 
-#: Narrowest coat lobe kept in the lights' term (GGX alpha 0.02 is a ~1 deg half-width lobe). A
-#: real clearcoat is sharper, but then the lights' highlight is a sub-degree spike that neither
-#: the paper's 1 deg goniometer nor any table texel resolves; the mirror part of the coat is the
-#: environment term's job (DOI blur), see docs/paint-model.md.
-MIN_COAT_ALPHA = 0.02
+#: Narrowest coat lobe kept in the lights' term (GGX alpha 0.03: half maximum at theta_h ~1.3 deg,
+#: so the specular spans several of the paper's 1 deg goniometer steps, and its peak at 70 deg
+#: incidence stays below L* 1000, the schema's limit). A real clearcoat is sharper, but its
+#: highlight would then be a sub-degree spike that no goniometer step or table texel resolves; the
+#: mirror part of the coat is the environment term's job (DOI blur), see docs/paint-model.md.
+MIN_COAT_ALPHA = 0.03
 
 
 def coat_alpha_from_gloss(gloss_20_gu: float) -> float:
     """GGX roughness of the coat's light lobe from the 20 deg gloss (ISO 2813), a model choice.
 
-    alpha = 0.02 + 0.3 (1 - GU/100)^2, clamped to GU in [0, 100]: 95 GU -> 0.021 (a showroom
-    clearcoat), 80 GU -> 0.032, 50 GU -> 0.095 (satin), 10 GU -> 0.26 (matt). Monotone and never
+    alpha = 0.03 + 0.3 (1 - GU/100)^2, clamped to GU in [0, 100]: 95 GU -> 0.031 (a showroom
+    clearcoat), 80 GU -> 0.042, 50 GU -> 0.105 (satin), 10 GU -> 0.27 (matt). Monotone and never
     below :data:`MIN_COAT_ALPHA`; not a fit to gloss-meter physics (an ideal clearcoat's lobe is far
     narrower than any gloss value would give, see :data:`MIN_COAT_ALPHA`).
     """
