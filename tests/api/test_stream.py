@@ -1,0 +1,247 @@
+"""The frame websocket against a real uvicorn on a free port, with the ``websockets`` client.
+
+Frames are 160 x 120 (the interactive tier half that) so llvmpipe renders them in milliseconds.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import io
+import json
+from concurrent.futures import ThreadPoolExecutor
+
+import httpx
+import numpy as np
+import pytest
+import websockets
+from PIL import Image
+
+from server.paint import colorimetry
+from tests.api.conftest import FRAME_H, FRAME_W, GREY, decode, next_frame, paint_json, painted_mean, small_state, solid_paint
+
+
+def block_means(image: np.ndarray, k: int = 4) -> np.ndarray:
+    h, w = image.shape[0] // k * k, image.shape[1] // k * k
+    return image[:h, :w].reshape(h // k, k, w // k, k, 3).mean(axis=(1, 3)) / 255.0
+
+
+def run(coro):
+    return asyncio.run(asyncio.wait_for(coro, 120))
+
+
+def create_session(live, **extra) -> tuple[str, str]:
+    r = httpx.post(f"{live.http}/api/sessions", json=small_state(**extra))
+    assert r.status_code == 201, r.text
+    return r.json()["id"], live.ws + r.json()["stream_url"]
+
+
+async def drain_frames(ws, quiet_s: float):
+    """Every frame (header, image) that arrives until none came for ``quiet_s``; texts alongside."""
+    frames, texts = [], []
+    while True:
+        try:
+            message = await asyncio.wait_for(ws.recv(), quiet_s)
+        except asyncio.TimeoutError:
+            return frames, texts
+        if isinstance(message, bytes):
+            frames.append(decode(message))
+        else:
+            texts.append(json.loads(message))
+
+
+def test_first_frame_is_a_jpeg_of_the_viewport(live):
+    _, url = create_session(live)
+
+    async def go():
+        async with websockets.connect(url, compression=None) as ws:
+            hello = json.loads(await ws.recv())
+            assert hello["type"] == "hello" and hello["max_frames_in_flight"] == 2
+            header, image, _ = await next_frame(ws)
+            assert header.quality == 1 and (header.width, header.height) == (FRAME_W, FRAME_H)
+            assert image.shape == (FRAME_H, FRAME_W, 3) and header.render_ms > 0 and header.encode_ms > 0
+            assert ws.response.headers.get("sec-websocket-extensions") is None  # no per-message deflate
+
+    run(go())
+
+
+def test_paint_change_changes_colour_the_right_way(live):
+    _, url = create_session(live)
+
+    async def go():
+        async with websockets.connect(url, compression=None) as ws:
+            header, red, _ = await next_frame(ws)
+            await ws.send(json.dumps({"type": "ack", "frame_id": header.frame_id}))
+            await ws.send(json.dumps({"type": "state", "state": {"paints": ["test-blue"]}, "seq": 1}))
+            while True:  # skip to the still frame of the new state
+                header, blue, _ = await next_frame(ws)
+                await ws.send(json.dumps({"type": "ack", "frame_id": header.frame_id}))
+                if header.client_seq == 1 and header.quality == 1:
+                    break
+            r, g, b = painted_mean(red)
+            assert r > g + 30 and r > b + 30, (r, g, b)
+            r, g, b = painted_mean(blue)
+            assert b > r + 30 and b > g + 10, (r, g, b)
+
+    run(go())
+
+
+def test_client_that_never_acks_gets_at_most_two_frames(live):
+    _, url = create_session(live, interacting=True)
+
+    async def go():
+        async with websockets.connect(url, compression=None) as ws:
+            for i in range(30):
+                await ws.send(json.dumps({"type": "state", "state": {"camera": {"azimuth_deg": 30.0 + i}}, "seq": i}))
+                await asyncio.sleep(0.01)
+            frames, _ = await drain_frames(ws, quiet_s=1.5)
+            assert 1 <= len(frames) <= 2
+            await ws.send(json.dumps({"type": "ack", "frame_id": frames[-1][0].frame_id}))
+            await ws.send(json.dumps({"type": "state", "state": {"camera": {"azimuth_deg": 100.0}}, "seq": 30}))
+            more, _ = await drain_frames(ws, quiet_s=1.5)
+            assert more and more[-1][0].client_seq == 30  # released by the ack: the latest state follows
+
+    run(go())
+
+
+def test_rapid_updates_coalesce_and_last_frame_shows_last_state(live):
+    sid, url = create_session(live)
+
+    async def go():
+        async with websockets.connect(url, compression=None) as ws:
+            header, _, _ = await next_frame(ws)
+            await ws.send(json.dumps({"type": "ack", "frame_id": header.frame_id}))
+            frames = []
+            for i in range(1, 101):  # as fast as the socket takes them
+                state = {"camera": {"azimuth_deg": 30.0 + 1.5 * i}, "interacting": i != 100}
+                await ws.send(json.dumps({"type": "state", "state": state, "seq": i}))
+            while not frames or frames[-1][0].quality != 1 or frames[-1][0].client_seq != 100:
+                header, image, _ = await next_frame(ws)
+                frames.append((header, image))
+                await ws.send(json.dumps({"type": "ack", "frame_id": header.frame_id}))
+            return frames
+
+    frames = run(go())
+    assert len(frames) < 50, f"{len(frames)} frames for 100 updates: not coalesced"
+    header, still = frames[-1]
+    assert header.client_seq == 100 and header.quality == 1
+    state = httpx.get(f"{live.http}/api/sessions/{sid}").json()
+    assert state["state"]["camera"]["azimuth_deg"] == pytest.approx(180.0) and state["version"] == header.state_version
+    # the snapshot of that state is the same picture as the still frame (JPEG q92 against PNG)
+    png = httpx.get(f"{live.http}/api/sessions/{sid}/snapshot.png", timeout=60).content
+    snapshot = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+    assert snapshot.shape == still.shape
+    # compared as 4 x 4 local means: JPEG 4:2:0 rings at hard colour edges, the picture does not
+    stats = colorimetry.image_delta_E(block_means(snapshot), block_means(still))
+    assert stats.mean < 1.0 and stats.p95 < 3.0, stats
+    other = httpx.patch(f"{live.http}/api/sessions/{sid}", json={"camera": {"azimuth_deg": 90.0}})
+    assert other.status_code == 200
+    png = httpx.get(f"{live.http}/api/sessions/{sid}/snapshot.png", timeout=60).content
+    moved = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+    assert colorimetry.image_delta_E(block_means(moved), block_means(still)).mean > 2 * stats.mean + 0.5
+
+
+def test_bad_messages_get_errors_and_the_stream_goes_on(live):
+    _, url = create_session(live)
+    cases = [
+        ("not json", "(message)"),
+        (json.dumps([1, 2]), "(message)"),
+        (json.dumps({"type": "wiggle"}), "type"),
+        (json.dumps({"type": "state", "state": {"camera": {"fov_deg": 900}}}), "state.camera.fov_deg"),
+        ('{"type": "state", "state": {"exposure_ev": NaN}}', "(message)"),
+        (json.dumps({"type": "state", "state": {"paints": ["nope"]}}), "state.paints[0]"),
+        (json.dumps({"type": "state", "state": "red"}), "state"),
+        (json.dumps({"type": "state", "state": {}, "seq": -1}), "seq"),
+        (json.dumps({"type": "ack", "frame_id": "x"}), "frame_id"),
+        (json.dumps({"type": "ack", "frame_id": 10**6}), "frame_id"),
+        ("x" * 300_000, "(message)"),
+    ]
+
+    async def go():
+        async with websockets.connect(url, compression=None, max_size=None) as ws:
+            header, _, _ = await next_frame(ws)
+            for text, field in cases:
+                await ws.send(text)
+                reply = json.loads(await asyncio.wait_for(ws.recv(), 10))
+                assert reply["type"] == "error" and reply["field"] == field and reply["reason"], (text[:60], reply)
+            await ws.send(b"\x00binary")
+            assert json.loads(await ws.recv())["field"] == "(message)"
+            await ws.send(json.dumps({"type": "ack", "frame_id": header.frame_id}))
+            await ws.send(json.dumps({"type": "state", "state": {"camera": {"azimuth_deg": 90.0}}, "seq": 5}))
+            header, _, _ = await next_frame(ws)
+            assert header.client_seq == 5
+
+    run(go())
+    assert httpx.get(f"{live.http}/healthz").json()["status"] == "ok"
+
+
+def test_flood_is_rate_limited_and_costs_others_nothing(tmp_path):
+    from server.api.app import create_app
+    from tests.api.conftest import BUILTINS, LiveServer, make_renderer_for_tests, make_settings
+
+    app = create_app(make_settings(tmp_path, state_messages_per_s=50.0), make_renderer_for_tests(), BUILTINS)
+    with LiveServer(app) as live:
+        _, flood_url = create_session(live)
+        _, calm_url = create_session(live)
+
+        async def go():
+            async with websockets.connect(flood_url, compression=None) as flood, websockets.connect(calm_url, compression=None) as calm:
+                for i in range(500):
+                    await flood.send(json.dumps({"type": "state", "state": {"camera": {"azimuth_deg": float(i)}}}))
+                _, texts = await drain_frames(flood, quiet_s=0.5)
+                errors = [t for t in texts if t["type"] == "error"]
+                assert errors and "per second" in errors[0]["reason"] and len(errors) <= 3
+                header, image, _ = await next_frame(calm, timeout_s=10)  # the other session still gets its frame
+                assert image.shape == (FRAME_H, FRAME_W, 3)
+
+        run(go())
+        assert 'clearcoat_rejected_messages_total{reason="rate"}' in httpx.get(f"{live.http}/metrics").text
+
+
+def test_disconnect_mid_frame_leaves_server_serving(live):
+    _, url = create_session(live)
+    _, url2 = create_session(live)
+
+    async def go():
+        for _ in range(3):
+            ws = await websockets.connect(url, compression=None)
+            await ws.send(json.dumps({"type": "state", "state": {"camera": {"azimuth_deg": 50.0}}}))
+            await ws.close()  # before its frame arrives
+        async with websockets.connect(url2, compression=None) as ws:
+            header, _, _ = await next_frame(ws)
+            assert header.frame_id == 1
+
+    run(go())
+
+
+def test_unknown_session_is_refused_on_the_socket(live):
+    async def go():
+        async with websockets.connect(f"{live.ws}/api/sessions/nope/stream") as ws:
+            reply = json.loads(await ws.recv())
+            assert reply["type"] == "error" and reply["field"] == "session_id"
+            with pytest.raises(websockets.ConnectionClosed) as closed:
+                await ws.recv()
+            assert closed.value.rcvd.code == 4404
+
+    run(go())
+
+
+def test_ten_concurrent_posts_all_land(live):
+    paints = [paint_json(solid_paint(f"conc-{i}", (30.0 + 3 * i, 5.0, -5.0))) for i in range(10)]
+    with ThreadPoolExecutor(10) as pool:
+        codes = list(pool.map(lambda p: httpx.post(f"{live.http}/api/paints", json=p, timeout=30).status_code, paints))
+    assert codes == [201] * 10
+    listing = httpx.get(f"{live.http}/api/paints", params={"q": "conc-", "limit": 50}).json()
+    assert listing["count"] == 10
+
+
+def test_stream_through_testclient(client):
+    sid = client.post("/api/sessions", json=small_state()).json()["id"]
+    with client.websocket_connect(f"/api/sessions/{sid}/stream") as ws:
+        assert ws.receive_json()["type"] == "hello"
+        header, image = decode(ws.receive_bytes())
+        assert image.shape == (FRAME_H, FRAME_W, 3)
+        client.patch(f"/api/sessions/{sid}", json={"paints": ["test-blue"]})
+        echo = ws.receive_json()
+        assert echo["type"] == "state" and echo["state"]["paints"] == ["test-blue"]
+    r = client.post("/api/paints", json=paint_json(GREY))
+    assert r.status_code == 201
