@@ -82,8 +82,10 @@ S_WEIGHT = 0.5
 #: the two incidences of an MA-T12 (15 and 45 deg: 0.17 in theta_d/90, 0.08 weighted) several
 #: times, so residuals between measured rows are interpolated, not dropped to the flop curve.
 SUPPORT = 0.35
-#: Beyond this many samples the dense residual solve (n^2 memory) switches to a sparse one.
-MAX_DENSE_SAMPLES = 4000
+#: Beyond this many samples the dense residual solve (n^2 memory, n^3 time: 2000 is ~1 s on
+#: 2 cores) switches to a sparse one with a support shrunk to ~SPARSE_NEIGHBOURS samples.
+MAX_DENSE_SAMPLES = 2000
+SPARSE_NEIGHBOURS = 50
 
 
 @dataclass(frozen=True)
@@ -197,65 +199,86 @@ def _collect(paint: PaintFile) -> tuple[_Raw, list[DroppedSample]]:
     return raw, dropped
 
 
-def _merge(raw: _Raw, key: Callable[[dict], tuple[np.ndarray, np.ndarray]]) -> tuple[Samples, list[Conflict]]:
+def _per_white(convert: Callable, values: np.ndarray, white: np.ndarray) -> np.ndarray:
+    """Apply ``convert(values, white_xy)`` once per distinct white (colour-science is vectorised
+    over values, not over whites)."""
+    out = np.empty((len(values), 3))
+    if len(values) == 0:
+        return out
+    whites, which = np.unique(white, axis=0, return_inverse=True)
+    for k, xy in enumerate(whites):
+        rows = np.flatnonzero(which.ravel() == k)
+        out[rows] = convert(values[rows], xy)
+    return out
+
+
+def _merge(raw: _Raw, key: Callable) -> tuple[Samples, list[Conflict]]:
     inc = np.asarray(raw.incidence, dtype=np.float64)
     asp = np.asarray(raw.aspecular, dtype=np.float64)
     azi = np.asarray(raw.azimuth, dtype=np.float64)
     Lab = np.asarray(raw.Lab, dtype=np.float64).reshape(-1, 3)
     white = np.asarray(raw.white, dtype=np.float64).reshape(-1, 2)
-    N, V, L = instrument_vectors(inc, asp, azi)
-    ang = angles_from_vectors(N, V, L)
+    ang = angles_from_vectors(*instrument_vectors(inc, asp, azi))
     a, b = key(ang)
     n = len(inc)
     pairs = cKDTree(np.column_stack([a, b])).query_pairs(MERGE_TOLERANCE_DEG, p=np.inf, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) else coo_matrix((n, n))
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     n_groups, label = connected_components(graph, directed=False)
-    rgb_raw = np.stack([colorimetry.lab_to_linear_rgb(Lab[k], white[k]) for k in range(n)]) if n else np.zeros((0, 3))
+    rgb_raw = _per_white(colorimetry.lab_to_linear_rgb, Lab, white)
 
-    cols: dict[str, list] = {k: [] for k in ("theta", "alpha", "theta_h", "theta_d", "inc", "asp", "azi", "rgb", "Lab", "white", "names", "count")}
+    count = np.bincount(label, minlength=n_groups)
+    first = np.full(n_groups, n)
+    np.minimum.at(first, label, np.arange(n))
+
+    def mean(values: np.ndarray) -> np.ndarray:
+        total = np.zeros((n_groups,) + values.shape[1:])
+        np.add.at(total, label, values)
+        return total / count.reshape((-1,) + (1,) * (values.ndim - 1))
+
+    white_g = white[first]
+    same_white = np.all(np.isclose(white, white_g[label]), axis=1)
+    mixed = np.zeros(n_groups, dtype=bool)
+    np.logical_or.at(mixed, label, ~same_white)
+    # one white: the mean measured L*a*b*; mixed illuminants: the mean colour signal, expressed
+    # under the group's first white
+    Lab_g = mean(Lab)
+    rgb_g = _per_white(colorimetry.lab_to_linear_rgb, Lab_g, white_g)
+    if mixed.any():
+        rgb_mean = mean(rgb_raw)
+        rgb_g[mixed] = rgb_mean[mixed]
+        Lab_g[mixed] = _per_white(colorimetry.linear_rgb_to_lab, rgb_mean[mixed], white_g[mixed])
+
     conflicts: list[Conflict] = []
-    for g in range(n_groups):
-        members = np.flatnonzero(label == g)
-        first = members[0]
-        same_white = np.allclose(white[members], white[first])
-        if same_white:
-            lab_g = Lab[members].mean(axis=0)
-            rgb_g = colorimetry.lab_to_linear_rgb(lab_g, white[first])
-        else:  # mixed illuminants: average the colour signal, express it under the first white
-            rgb_g = rgb_raw[members].mean(axis=0)
-            lab_g = colorimetry.linear_rgb_to_lab(rgb_g, white[first])
-        if len(members) > 1:
-            lab_m = np.stack([colorimetry.linear_rgb_to_lab(rgb_raw[k], white[first]) for k in members])
-            dE = colorimetry.delta_E_2000(lab_m[:, None, :], lab_m[None, :, :])
-            worst = float(np.max(dE))
-            if worst > CONFLICT_DELTA_E:
-                conflicts.append(Conflict(tuple(raw.names[k] for k in members), worst, (float(a[first]), float(b[first]))))
-        for name, value in (("theta", ang.theta), ("alpha", ang.alpha), ("theta_h", ang.theta_h), ("theta_d", ang.theta_d)):
-            cols[name].append(float(np.mean(value[members])))
-        cols["inc"].append(inc[first])
-        cols["asp"].append(asp[first])
-        cols["azi"].append(azi[first])
-        cols["rgb"].append(rgb_g)
-        cols["Lab"].append(lab_g)
-        cols["white"].append(white[first])
-        cols["names"].append("+".join(raw.names[k] for k in members))
-        cols["count"].append(len(members))
-    rgb = np.asarray(cols["rgb"]).reshape(-1, 3)
-    wht = np.asarray(cols["white"]).reshape(-1, 2)
+    members = [np.flatnonzero(label == g) for g in np.flatnonzero(count > 1)]
+    if members:
+        # every pair inside every merged group, one vectorised ΔE00 under the group's white
+        pi = np.concatenate([np.repeat(m, len(m)) for m in members])
+        pj = np.concatenate([np.tile(m, len(m)) for m in members])
+        lab_raw = _per_white(colorimetry.linear_rgb_to_lab, rgb_raw, white_g[label])
+        dE = np.atleast_1d(colorimetry.delta_E_2000(lab_raw[pi], lab_raw[pj]))
+        worst = np.zeros(n)
+        np.maximum.at(worst, pi, dE)
+        for m in members:
+            if worst[m].max() > CONFLICT_DELTA_E:
+                conflicts.append(Conflict(tuple(raw.names[k] for k in m), float(worst[m].max()), (float(a[m[0]]), float(b[m[0]]))))
+
+    names = [[] for _ in range(n_groups)]
+    for k, g in enumerate(label):
+        names[g].append(raw.names[k])
     samples = Samples(
-        theta=np.asarray(cols["theta"]),
-        alpha=np.asarray(cols["alpha"]),
-        theta_h=np.asarray(cols["theta_h"]),
-        theta_d=np.asarray(cols["theta_d"]),
-        incidence=np.asarray(cols["inc"]),
-        aspecular=np.asarray(cols["asp"]),
-        azimuth=np.asarray(cols["azi"]),
-        rgb=rgb,
-        Lab=np.asarray(cols["Lab"]).reshape(-1, 3),
-        Lab_mapped=np.stack([colorimetry.linear_rgb_to_lab(rgb[k], wht[k]) for k in range(len(rgb))]) if len(rgb) else np.zeros((0, 3)),
-        white=wht,
-        names=tuple(cols["names"]),
-        count=np.asarray(cols["count"], dtype=int),
+        theta=mean(ang.theta),
+        alpha=mean(ang.alpha),
+        theta_h=mean(ang.theta_h),
+        theta_d=mean(ang.theta_d),
+        incidence=inc[first],
+        aspecular=asp[first],
+        azimuth=azi[first],
+        rgb=rgb_g,
+        Lab=Lab_g,
+        Lab_mapped=_per_white(colorimetry.linear_rgb_to_lab, rgb_g, white_g),
+        white=white_g,
+        names=tuple("+".join(group) for group in names),
+        count=count.astype(int),
     )
     return samples, conflicts
 
@@ -308,6 +331,7 @@ class _Residual:
         if len(p) == 0 or np.max(np.abs(residual)) < 1e-12:
             return
         n = len(p)
+        self.support = SUPPORT
         if n <= MAX_DENSE_SAMPLES:
             K = _wendland(cdist(self.centres, self.centres) / SUPPORT)
             try:
@@ -317,9 +341,13 @@ class _Residual:
         else:
             from scipy.sparse.linalg import splu
 
+            # dense data: shrink the support so each sample sees ~SPARSE_NEIGHBOURS others
+            extent = np.ptp(self.centres, axis=0)
+            area = max(float(extent[0] * extent[1]), 1e-4)
+            self.support = min(SUPPORT, float(np.sqrt(SPARSE_NEIGHBOURS * area / (np.pi * n))))
             tree = cKDTree(self.centres)
-            D = tree.sparse_distance_matrix(tree, SUPPORT, output_type="coo_matrix").tocsc()
-            D.data = _wendland(D.data / SUPPORT)
+            D = tree.sparse_distance_matrix(tree, self.support, output_type="coo_matrix").tocsc()
+            D.data = _wendland(D.data / self.support)
             D.setdiag(1.0)
             self.weights = splu(D.tocsc()).solve(residual)
             self._tree = tree
@@ -337,8 +365,8 @@ class _Residual:
         else:
             finite = np.all(np.isfinite(x), axis=1)
             xt = cKDTree(np.where(finite[:, None], x, 0.0))
-            D = xt.sparse_distance_matrix(self._tree, SUPPORT, output_type="coo_matrix")
-            K = coo_matrix((_wendland(D.data / SUPPORT), (D.row, D.col)), shape=D.shape).tocsr()
+            D = xt.sparse_distance_matrix(self._tree, self.support, output_type="coo_matrix")
+            K = coo_matrix((_wendland(D.data / self.support), (D.row, D.col)), shape=D.shape).tocsr()
             flat[:] = K @ self.weights
             flat[~finite] = np.nan
         return out
