@@ -59,7 +59,8 @@ BUILTIN_ENVIRONMENTS = ("showroom", "overcast", "low-sun", "night")
 
 
 def _normalize(v: np.ndarray) -> np.ndarray:
-    v = np.nan_to_num(np.asarray(v, dtype=np.float64))
+    # an infinite component is that axis (1e30 squares without overflow); NaN counts as 0
+    v = np.nan_to_num(np.asarray(v, dtype=np.float64), nan=0.0, posinf=1e30, neginf=-1e30)
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     out = np.divide(v, n, out=np.zeros_like(v), where=n > 0)
     out[..., 1] = np.where(n[..., 0] > 0, out[..., 1], 1.0)  # zero vector -> up, never NaN
@@ -321,9 +322,24 @@ class Environment:
         img = self.blurred(blur_rad)
         return _bilinear_equirect(img.astype(np.float64), equirect_uv(directions))
 
-    def cube_map(self, size: int = 256, blur_rad: float = 0.0) -> np.ndarray:
-        """GL cube map (6, size, size, 3) float32 (face order and orientation: module docstring)."""
-        return self.radiance(cube_directions(size), blur_rad).astype(np.float32)
+    def cube_map(self, size: int = 256, blur_rad: float = 0.0, supersample: int | None = None) -> np.ndarray:
+        """GL cube map (6, size, size, 3) float32 (face order and orientation: module docstring).
+
+        Each texel averages ``supersample`` x ``supersample`` lookups spread over it (a box
+        filter, so a cube coarser than the map keeps its energy). Default: enough lookups to
+        step no farther than one pixel of the (blurred) map, 1 when the blur already spans a
+        texel, at most 4.
+        """
+        if supersample is None:
+            texel = (np.pi / 2.0) / size
+            img = self.blurred(blur_rad)
+            pixel = np.pi / img.shape[0]
+            supersample = 1 if blur_rad >= texel else int(np.clip(np.ceil(texel / pixel - 1e-9), 1, 4))
+        n = int(supersample)
+        L = self.radiance(cube_directions(size * n), blur_rad)
+        if n > 1:
+            L = L.reshape(6, size, n, size, n, 3).mean(axis=(2, 4))
+        return L.astype(np.float32)
 
     def sphere_map(self, size: int = 256, view_rotation: np.ndarray | None = None, blur_rad: float = 0.0) -> np.ndarray:
         """The paper's sphere map (size, size, 3) float32 for a camera orientation.

@@ -1,0 +1,233 @@
+"""Environment: presets, .hdr loading, radiance, cube map, sphere map, DOI blur chain."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from server.paint import environment as env_mod
+from server.paint import hdr
+from server.paint.environment import Environment
+
+ENVMAPS = Path(__file__).resolve().parents[3] / "shared" / "assets" / "envmaps"
+if not ENVMAPS.is_dir():
+    ENVMAPS = Path("/work/shared/assets/envmaps")
+
+
+def _random_dirs(n: int, seed: int = 0) -> np.ndarray:
+    d = np.random.default_rng(seed).standard_normal((n, 3))
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+@pytest.fixture(scope="module")
+def showroom() -> Environment:
+    return env_mod.showroom(512)
+
+
+def test_hdr_files_load():
+    files = sorted(ENVMAPS.glob("*.hdr")) if ENVMAPS.is_dir() else []
+    if not files:
+        pytest.skip(f"no .hdr files in {ENVMAPS} (shared assets not mounted)")
+    for f in files:
+        env = Environment.from_hdr(f)
+        h, w = env.equirect.shape[:2]
+        assert w == 2 * h
+        assert np.isfinite(env.equirect).all() and env.equirect.min() >= 0
+        # a real photograph: bright light sources well above the mean
+        assert env.equirect.max() > 20 * env.mean_radiance().max()
+    small = Environment.from_hdr(files[0], max_width=256)
+    assert small.equirect.shape == (128, 256, 3)
+    # box downsampling keeps the energy
+    assert np.allclose(small.mean_radiance(), Environment.from_hdr(files[0]).mean_radiance(), rtol=0.01)
+
+
+def test_showroom_looks_like_a_studio(showroom):
+    L = showroom.radiance(_random_dirs(20000))
+    assert np.isfinite(L).all() and L.min() > 0
+    Y = L.mean(axis=-1)
+    assert 5.0 <= Y.max() <= 20.0  # softboxes
+    assert 0.05 <= np.median(Y) <= 0.3  # walls, floor
+    up = showroom.radiance(np.array([0.0, 1.0, 0.0]))  # the middle overhead strip
+    assert up.mean() > 5.0
+    side = showroom.radiance(np.array([1.0, 0.15, 0.0]))  # a side softbox
+    assert side.mean() > 3.0
+    wall = showroom.radiance(np.array([0.7, 0.6, -0.4]))
+    assert 0.05 < wall.mean() < 0.3
+
+
+@pytest.mark.parametrize("name", env_mod.list_builtin_environments())
+def test_presets_are_finite_and_positive(name):
+    env = env_mod.builtin(name, 256)
+    assert env.equirect.shape == (128, 256, 3)
+    assert np.isfinite(env.equirect).all() and env.equirect.min() > 0
+    assert set(env_mod.list_builtin_environments()) == {"showroom", "overcast", "low-sun", "night"}
+
+
+def test_unknown_preset_names_the_valid_ones():
+    with pytest.raises(ValueError, match="showroom"):
+        env_mod.load_environment("disco")
+
+
+def test_radiance_on_nonfinite_directions(showroom):
+    d = np.array([[np.nan, 0, 1], [np.inf, 0, 0], [0, 0, 0], [0, -1.0, 0], [0, 1.0, 0]])
+    for blur in (0.0, 0.05):
+        L = showroom.radiance(d, blur)
+        assert np.isfinite(L).all() and L.min() >= 0
+
+
+def test_blur_chain_preserves_energy_per_level(showroom):
+    chain = showroom.blur_chain(64)
+    mean = showroom.mean_radiance()
+    assert chain.blur_rad[0] == 0.0 and chain.blur_rad[-1] >= np.radians(30)
+    for k, level in enumerate(chain.levels):
+        s = level.shape[1]
+        assert level.shape == (6, s, s, 3) and s == 64 >> k
+        w = env_mod.cube_texel_solid_angle(s)
+        level_mean = np.einsum("ts,ftsc->c", w, level.astype(np.float64)) / (6 * w.sum())
+        assert np.allclose(level_mean, mean, rtol=0.01), (k, level_mean / mean)
+    # the blur actually blurs: the peak drops level by level
+    peaks = [lv.max() for lv in chain.levels]
+    assert all(a > b for a, b in zip(peaks[1:], peaks[2:]))
+
+
+def test_level_for_blur_inverts_the_table(showroom):
+    chain = showroom.blur_chain(64)
+    for k, b in enumerate(chain.blur_rad):
+        assert chain.level_for_blur(b) == pytest.approx(min(k, len(chain.blur_rad) - 1))
+    levels = chain.level_for_blur(np.linspace(0, 1, 200))
+    assert np.all(np.diff(levels) >= 0) and levels[-1] == len(chain.levels) - 1
+    assert chain.level_for_blur(np.nan) == 0.0
+
+
+def test_blur_equirect_is_a_spherical_gaussian():
+    # a small bright patch at -Z (8 x 8 px, aligned to the working grid so downsampling does
+    # not move it): after blurring, the radiance falls as exp(-angle^2 / (2 sigma_eff^2))
+    img = np.zeros((256, 512, 3))
+    img[124:132, 252:260] = 1000.0
+    sigma = np.radians(6.0)
+    patch = np.radians(8 * 180.0 / 256)  # its width; a box adds width^2 / 12 to the variance
+    sigma_eff = np.sqrt(sigma**2 + patch**2 / 12)
+    env = Environment(img.astype(np.float32))
+    centre = np.array([0.0, 0.0, -1.0])
+    for angle in (0.0, 4.0, 8.0):
+        for axis in (np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, -1.0, 0])):
+            d = np.cos(np.radians(angle)) * centre + np.sin(np.radians(angle)) * axis
+            ratio = env.radiance(d, sigma).mean() / env.radiance(centre, sigma).mean()
+            assert ratio == pytest.approx(np.exp(-np.radians(angle) ** 2 / (2 * sigma_eff**2)), abs=0.04)
+
+
+def _cube_lookup(cube: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """GL cube-map sampling (OpenGL 4.5 table 8.19), bilinear inside a face, clamped at edges."""
+    size = cube.shape[1]
+    ax = np.argmax(np.abs(d), axis=-1)
+    x, y, z = d[..., 0], d[..., 1], d[..., 2]
+    out = np.empty(d.shape[:-1] + (3,))
+    for i in range(d.shape[0]):
+        a, sign = ax[i], np.sign(d[i, ax[i]])
+        if a == 0:
+            face, sc, tc, ma = (0, -z[i], -y[i], x[i]) if sign > 0 else (1, z[i], -y[i], -x[i])
+        elif a == 1:
+            face, sc, tc, ma = (2, x[i], z[i], y[i]) if sign > 0 else (3, x[i], -z[i], -y[i])
+        else:
+            face, sc, tc, ma = (4, x[i], -y[i], z[i]) if sign > 0 else (5, -x[i], -y[i], -z[i])
+        s, t = (sc / ma + 1) / 2, (tc / ma + 1) / 2
+        fx, fy = np.clip(s * size - 0.5, 0, size - 1), np.clip(t * size - 0.5, 0, size - 1)
+        i0, j0 = min(int(fx), size - 2), min(int(fy), size - 2)
+        wx, wy = fx - i0, fy - j0
+        c = cube[face]
+        out[i] = (c[j0, i0] * (1 - wx) * (1 - wy) + c[j0, i0 + 1] * wx * (1 - wy)
+                  + c[j0 + 1, i0] * (1 - wx) * wy + c[j0 + 1, i0 + 1] * wx * wy)
+    return out
+
+
+def test_cube_map_agrees_with_radiance(showroom):
+    blur = np.radians(3.0)  # smooth at the texel scale, so bilinear lookups are accurate
+    cube = showroom.cube_map(128, blur)
+    d = _random_dirs(400, seed=3)
+    expected = showroom.radiance(d, blur)
+    got = _cube_lookup(cube.astype(np.float64), d)
+    assert np.median(np.abs(got - expected) / expected) < 0.01
+    assert np.max(np.abs(got - expected) / expected) < 0.08
+    # texel centres are exact
+    dirs = env_mod.cube_directions(128)
+    assert np.allclose(cube, showroom.radiance(dirs, blur), rtol=1e-5)
+
+
+def test_sphere_map_agrees_with_radiance_and_has_no_nan(showroom):
+    blur = np.radians(3.0)
+    # a camera turned 40 deg about Y and tilted 10 deg: rows = right, up, back in world axes
+    a, b = np.radians(40), np.radians(10)
+    Ry = np.array([[np.cos(a), 0, -np.sin(a)], [0, 1, 0], [np.sin(a), 0, np.cos(a)]])
+    Rx = np.array([[1, 0, 0], [0, np.cos(b), np.sin(b)], [0, -np.sin(b), np.cos(b)]])
+    M = Rx @ Ry
+    size = 256
+    sm = showroom.sphere_map(size, M, blur).astype(np.float64)
+    assert np.isfinite(sm).all() and sm.min() > 0
+    d = _random_dirs(400, seed=5)
+    R_eye = d @ M.T
+    keep = R_eye[:, 2] > -0.6  # away from the rim, where the map is compressed
+    st = env_mod.sphere_map_coords(R_eye[keep])
+    from server.paint.peel import bilinear_periodic
+
+    got = bilinear_periodic(sm, st)
+    expected = showroom.radiance(d[keep], blur)
+    assert np.median(np.abs(got - expected) / expected) < 0.02
+    # the singular direction R = (0, 0, -1): on the rim, and outside the disk is its radiance
+    st0 = env_mod.sphere_map_coords(np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 0.0], [np.nan, 0, 0]]))
+    assert np.isfinite(st0).all()
+    assert np.hypot(st0[0, 0] - 0.5, st0[0, 1] - 0.5) == pytest.approx(0.5)
+    behind = showroom.radiance(M.T @ np.array([0.0, 0.0, -1.0]), blur)
+    assert np.allclose(sm[0, 0], behind, rtol=1e-5)
+    # near the singular direction the coordinates approach the rim, never NaN
+    near = env_mod.sphere_map_coords(np.array([[1e-7, 0.0, -1.0], [0.0, -1e-9, -1.0]]))
+    assert np.isfinite(near).all() and np.allclose(np.hypot(near[:, 0] - 0.5, near[:, 1] - 0.5), 0.5, atol=1e-3)
+
+
+def test_hdr_round_trip_and_rle(tmp_path):
+    rgb = np.random.default_rng(0).uniform(0, 50, size=(8, 16, 3))
+    back = hdr.decode_hdr(hdr.encode_hdr(rgb))
+    assert np.allclose(back, rgb, rtol=0.01, atol=0.01 * rgb.max(axis=-1, keepdims=True))
+    # one new-RLE scanline of width 8: every channel a single run
+    head = b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 1 +X 8\n"
+    body = bytes([2, 2, 0, 8]) + bytes([128 + 8, 128]) + bytes([128 + 8, 64]) + bytes([128 + 4, 0, 4, 1, 2, 3, 4]) + bytes([128 + 8, 129])
+    px = hdr.decode_hdr(head + body)
+    assert px.shape == (1, 8, 3)
+    assert np.allclose(px[0, :, 0], (128 + 0.5) / 256 * 2.0)
+    assert np.allclose(px[0, 4:, 2], (np.array([1, 2, 3, 4]) + 0.5) / 256 * 2.0)
+
+
+def test_bad_hdr_files_give_clear_errors(tmp_path):
+    cases = {
+        "text.hdr": (b"hello world\n", "not a Radiance file"),
+        "xyz.hdr": (b"#?RADIANCE\nFORMAT=32-bit_rle_xyze\n\n-Y 2 +X 4\n" + bytes(32), "FORMAT"),
+        "rotated.hdr": (b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n+X 4 -Y 2\n" + bytes(32), "orientation"),
+        "short.hdr": (b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 4 +X 8\n" + bytes(20), "truncated"),
+        "noend.hdr": (b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe", "header"),
+    }
+    for name, (data, reason) in cases.items():
+        path = tmp_path / name
+        path.write_bytes(data)
+        with pytest.raises(hdr.HDRFormatError, match=reason) as info:
+            Environment.from_hdr(path)
+        assert name in str(info.value)
+    square = tmp_path / "square.hdr"
+    square.write_bytes(hdr.encode_hdr(np.ones((8, 8, 3))))
+    with pytest.raises(hdr.HDRFormatError, match="equirectangular"):
+        Environment.from_hdr(square)
+    with pytest.raises(hdr.HDRFormatError, match="bytes"):
+        hdr.read_hdr(square, max_bytes=16)
+    with pytest.raises(hdr.HDRFormatError, match="no such file"):
+        hdr.read_hdr(tmp_path / "missing.hdr")
+
+
+def test_environment_refuses_bad_arrays():
+    with pytest.raises(ValueError, match="twice as wide"):
+        Environment(np.ones((8, 8, 3)))
+    with pytest.raises(ValueError, match="non-negative"):
+        Environment(-np.ones((8, 16, 3)))
+    bad = np.ones((8, 16, 3))
+    bad[0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        Environment(bad)
