@@ -72,6 +72,9 @@ class Mesh:
         orange peel are addressed by position).
     repairs : tuple of str
         What loading had to fix (e.g. "recomputed 12 zero normals"); empty when nothing.
+    parts : dict of str to (int, int)
+        Triangle range [first, end) of each named part (file node names; for the built-in car
+        'paint', 'glass', 'tyres', 'trim'), in index order. Lets a pass draw one part alone.
     """
 
     name: str
@@ -83,6 +86,7 @@ class Mesh:
     bounds: tuple[np.ndarray, np.ndarray]
     uvs: np.ndarray | None = None
     repairs: tuple[str, ...] = field(default_factory=tuple)
+    parts: dict[str, tuple[int, int]] = field(default_factory=dict)
 
     def triangle_count(self) -> int:
         """Number of triangles."""
@@ -105,6 +109,7 @@ def make_mesh(
     base_colour: np.ndarray | tuple[float, float, float] = _NEUTRAL_ALBEDO,
     uvs: np.ndarray | None = None,
     repairs: tuple[str, ...] = (),
+    parts: dict[str, tuple[int, int]] | None = None,
 ) -> Mesh:
     """Build a :class:`Mesh` with the dtypes of the contract, read-only arrays and its bounds."""
     positions = np.ascontiguousarray(positions, dtype=np.float32)
@@ -125,7 +130,8 @@ def make_mesh(
     lo, hi = positions.min(axis=0), positions.max(axis=0)
     lo.setflags(write=False)
     hi.setflags(write=False)
-    return Mesh(name=name, bounds=(lo, hi), repairs=tuple(repairs), **arrays)
+    n_triangles = arrays["indices"].shape[0]
+    return Mesh(name=name, bounds=(lo, hi), repairs=tuple(repairs), parts=dict(parts or {name: (0, n_triangles)}), **arrays)
 
 
 # ---------------------------------------------------------------------------------- built-ins

@@ -6,8 +6,9 @@ import numpy as np
 
 from server.render.meshgen.repair import triangle_areas, vertex_normals
 
-#: Vertices closer than this are one vertex (0.01 mm: far below any feature of a car).
-WELD_M = 1e-5
+#: Vertices closer than this are one vertex (0.1 mm: far below any feature of a car, far above
+#: the float error of the loft, so the collapsed nose and tail rings weld whole).
+WELD_M = 1e-4
 
 
 def grid_faces(rows: int, columns: int, wrap_rows: bool, wrap_columns: bool) -> np.ndarray:

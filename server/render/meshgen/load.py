@@ -95,9 +95,14 @@ def load_mesh_file(path: Path, paint_part: str | None = None) -> Mesh:
     positions, normals = _frame(positions, normals, framing, repairs)
     for note in repairs:
         log.info("%s: %s", path, note)
+    ends = np.cumsum([len(p.faces) for p in parts])
+    ranges: dict[str, tuple[int, int]] = {}
+    for part, end in zip(parts, ends):
+        name = part.name if part.name not in ranges else f"{part.name}#{len(ranges)}"
+        ranges[name] = (int(end - len(part.faces)), int(end))
     return make_mesh(
         path.stem, positions, normals, faces, painted=paint, base_colour=np.concatenate(albedo), uvs=uvs,
-        repairs=tuple(repairs),
+        repairs=tuple(repairs), parts=ranges,
     )
 
 

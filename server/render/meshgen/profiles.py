@@ -110,14 +110,17 @@ def smooth_max(a: np.ndarray, b: np.ndarray, k: float = 0.02) -> np.ndarray:
 
 
 def stations(count: int) -> np.ndarray:
-    """Station z positions, rear to front, denser where the surface turns fast.
+    """Station z positions, rear to front, at equal steps of a density that follows the shape.
 
-    Density is raised at the nose and tail (plan rounding) and at the arch edges (the opening's
-    vertical sides), then z is placed at equal steps of the cumulative density.
+    The density is the arc length of the plan outline (x = W * plan_scale(z)), so the rounded
+    nose and tail get as many stations per metre of surface as the flanks, plus extra stations
+    at the arch edges (the opening's near-vertical sides).
     """
-    fine = np.linspace(-LENGTH_M / 2, LENGTH_M / 2, 20_001)
-    density = 1.0 + 2.5 * np.exp(-(((LENGTH_M / 2 - np.abs(fine)) / 0.12) ** 2))
+    fine = np.linspace(-LENGTH_M / 2, LENGTH_M / 2, 40_001)
+    outline = HALF_WIDTH_M * plan_scale(fine)
+    slope = np.gradient(outline, fine)
+    density = np.sqrt(1.0 + np.minimum(slope**2, 1e4))  # cap: the slope is infinite at the very tip
     for zc in (FRONT_AXLE_Z, REAR_AXLE_Z):
-        density += 2.0 * np.exp(-(((np.abs(fine - zc) - ARCH_RADIUS_M) / 0.05) ** 2))
+        density += 1.5 * np.exp(-(((np.abs(fine - zc) - ARCH_RADIUS_M) / 0.05) ** 2))
     cumulative = np.concatenate([[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(fine))])
     return np.interp(np.linspace(0.0, cumulative[-1], count), cumulative, fine)

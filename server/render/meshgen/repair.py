@@ -77,9 +77,11 @@ def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     triangles = positions[faces]
     face_normals = _unit(_face_cross(positions, faces))
     angles = trimesh.triangles.angles(triangles)
-    summed = np.zeros_like(positions)
-    for corner in range(3):
-        np.add.at(summed, faces[:, corner], face_normals * angles[:, corner : corner + 1])
+    weighted = face_normals[:, None, :] * angles[:, :, None]  # (T, corner, xyz)
+    flat = faces.ravel()
+    summed = np.stack(
+        [np.bincount(flat, weights=weighted[:, :, axis].ravel(), minlength=len(positions)) for axis in range(3)], axis=1
+    )
     normals = _unit(summed)
     normals[np.linalg.norm(normals, axis=1) < 0.5] = (0.0, 1.0, 0.0)
     return normals

@@ -1,0 +1,383 @@
+"""Meshes: the built-in car, panel and sphere; loading, repair, limits and framing of files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from server.render import mesh as mesh_mod
+from server.render.meshgen import load as load_mod
+from server.render.mesh import MeshError, builtin_mesh, load_mesh
+from tests.shared_assets import shared_path
+
+
+def face_normals(positions: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals from the winding (CCW = toward the viewer) and triangle areas."""
+    p = positions.astype(np.float64)
+    cross = np.cross(p[indices[:, 1]] - p[indices[:, 0]], p[indices[:, 2]] - p[indices[:, 0]])
+    length = np.linalg.norm(cross, axis=1)
+    return cross / length[:, None], 0.5 * length
+
+
+def signed_volume(positions: np.ndarray, indices: np.ndarray) -> float:
+    p = positions.astype(np.float64)
+    return float(np.einsum("ij,ij->i", p[indices[:, 0]], np.cross(p[indices[:, 1]], p[indices[:, 2]])).sum() / 6)
+
+
+def corner_angles_deg(m) -> np.ndarray:
+    """(T, 3) angle between each triangle's winding normal and its corners' vertex normals."""
+    fn, _ = face_normals(m.positions, m.indices)
+    cos = np.einsum("tk,tck->tc", fn, m.normals[m.indices].astype(np.float64))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+# ------------------------------------------------------------------------------- built-in car
+
+
+@pytest.fixture(scope="module")
+def car():
+    return builtin_mesh("car")
+
+
+def test_car_has_the_papers_triangle_budget_in_paint(car):
+    # Dumont-Becle et al. Table 1: ~52,000 triangles; the paint alone must reach 50,000.
+    assert car.painted_triangle_count() >= 50_000
+    assert car.triangle_count() > car.painted_triangle_count()  # glass, tyres, trim on top
+    assert car.repairs == ()  # the generator's output needs no repair
+
+
+def test_car_is_real_size_and_on_the_ground(car):
+    lo, hi = car.bounds
+    length, width, height = hi[2] - lo[2], hi[0] - lo[0], hi[1] - lo[1]
+    assert 4.4 <= length <= 4.8 and 1.7 <= width <= 1.95 and 1.3 <= height <= 1.5
+    assert abs(lo[1]) < 1e-4  # tyres touch y = 0
+    assert abs(lo[0] + hi[0]) < 1e-3 and abs(lo[2] + hi[2]) < 1e-3  # centred on x = z = 0
+    paint = car.positions[car.painted > 0.5]
+    assert paint[:, 1].min() > 0.12  # ground clearance: the body does not touch the ground
+
+
+def test_car_normals_are_unit_smooth_and_agree_with_winding(car):
+    assert np.allclose(np.linalg.norm(car.normals, axis=1), 1.0, atol=1e-4)
+    angles = corner_angles_deg(car)
+    painted = car.painted[car.indices].min(axis=1) > 0.5
+    # Smooth shading: at the median corner the vertex normal is within a few degrees of its face;
+    # the tightest radii (arch lips, sill) stay well inside 60 deg; nothing faces backwards.
+    assert np.median(angles[painted]) < 3.0
+    assert np.percentile(angles[painted], 99) < 30.0
+    assert angles[painted].max() < 60.0
+    assert angles.max() < 90.0
+
+
+def test_car_winding_is_outward(car):
+    assert set(car.parts) == {"paint", "glass", "tyres", "trim"}
+
+    def triangles(*names):
+        return np.concatenate([car.indices[slice(*car.parts[n])] for n in names])
+
+    # Paint and glass together are the closed body shell: its signed volume is the body's,
+    # a few cubic metres (4.6 x 1.8 x 1.3 m box is 10.8 m^3; a car fills ~half of its box).
+    shell = signed_volume(car.positions, triangles("paint", "glass"))
+    assert 4.0 < shell < 9.0
+    # Each of the four tyres is closed: together four tori of 0.66 x 0.215 m, ~0.04 m^3 each.
+    assert 0.08 < signed_volume(car.positions, triangles("tyres")) < 0.3
+    fn, area = face_normals(car.positions, car.indices)
+    centres = car.positions[car.indices].mean(axis=1)
+    away = centres - centres.mean(axis=0)
+    paint = triangles("paint")
+    fn_p, area_p = face_normals(car.positions, paint)
+    away_p = car.positions[paint].mean(axis=1) - centres.mean(axis=0)
+    assert np.average(np.einsum("tk,tk->t", fn_p, away_p) > 0, weights=area_p) > 0.85
+    assert np.average(np.einsum("tk,tk->t", fn, away) > 0, weights=area) > 0.8
+
+
+def test_car_has_no_degenerate_triangles(car):
+    _, area = face_normals(car.positions, car.indices)
+    assert area.min() > 1e-9  # m^2; the smallest real triangle (nose, arch lip) is ~1e-6
+    i = car.indices
+    assert np.all((i[:, 0] != i[:, 1]) & (i[:, 1] != i[:, 2]) & (i[:, 0] != i[:, 2]))
+    assert i.max() < len(car.positions)
+
+
+def test_car_paint_is_on_the_body_not_the_glass_tyres_or_trim(car):
+    roof = np.argmax(np.where(car.painted > 0.5, car.positions[:, 1], -np.inf))
+    assert car.positions[roof, 1] > 1.35  # the highest painted point is the roof
+    low = car.positions[:, 1] < 0.05  # tread on the ground
+    assert low.any() and not (car.painted[low] > 0.5).any()
+    assert np.all(car.base_colour[low] < 0.05)  # black rubber
+    unpainted = car.painted < 0.5
+    # Glass vertices (dark, high up) exist above the belt and none of them is paint.
+    glass = unpainted & (car.positions[:, 1] > 1.0) & (car.base_colour.max(axis=1) < 0.03)
+    assert glass.sum() > 1000
+    assert np.all((car.base_colour >= 0) & (car.base_colour <= 1))
+
+
+def test_car_file_is_what_the_generator_makes():
+    from server.render.meshgen.car import build_car
+
+    parts = {p.name: p for p in build_car()}
+    assert set(parts) == {"paint", "glass", "tyres", "trim"}
+    scene = trimesh.load(str(mesh_mod.CAR_PATH), force="scene", process=False)
+    assert set(scene.geometry) == set(parts)
+    for name, part in parts.items():
+        stored = scene.geometry[name]
+        assert stored.faces.shape == part.faces.shape, name
+        assert np.abs(np.asarray(stored.vertices) - part.positions).max() < 1e-5, name  # float32 storage
+
+
+def test_builtins_are_cached_and_read_only(car):
+    assert builtin_mesh("car") is car
+    with pytest.raises(ValueError):
+        car.positions[0, 0] = 1.0
+    assert car.positions.dtype == np.float32 and car.normals.dtype == np.float32
+    assert car.indices.dtype == np.uint32 and car.painted.dtype == np.float32 and car.base_colour.dtype == np.float32
+
+
+def test_unknown_builtin_names_the_choices():
+    with pytest.raises(MeshError, match="car, panel, sphere"):
+        builtin_mesh("truck")
+
+
+# ------------------------------------------------------------------------------ panel, sphere
+
+
+def test_panel_is_a_flat_metre_facing_plus_z():
+    panel = builtin_mesh("panel")
+    lo, hi = panel.bounds
+    assert np.allclose(hi - lo, (1.0, 1.0, 0.0), atol=1e-6)
+    assert np.allclose(panel.normals, (0.0, 0.0, 1.0))
+    fn, _ = face_normals(panel.positions, panel.indices)
+    assert np.allclose(fn, (0.0, 0.0, 1.0), atol=1e-6)  # CCW seen from +Z
+    assert panel.painted.min() == 1.0 and panel.triangle_count() == 2 * 64 * 64
+
+
+def test_sphere_is_round_with_radial_normals():
+    sphere = builtin_mesh("sphere")
+    assert sphere.triangle_count() >= 20_000
+    centre = np.array([0.0, 0.5, 0.0])
+    radial = sphere.positions - centre
+    assert np.allclose(np.linalg.norm(radial, axis=1), 0.5, atol=1e-5)
+    assert np.allclose(sphere.normals, radial / 0.5, atol=1e-5)
+    # Signed volume within 0.5% of 4/3 pi r^3 (an icosphere of 20k faces is 0.1% under).
+    assert signed_volume(sphere.positions, sphere.indices) == pytest.approx(4 / 3 * np.pi * 0.125, rel=5e-3)
+    assert abs(sphere.bounds[0][1]) < 1e-6
+
+
+# ------------------------------------------------------------------------------------ ToyCar
+
+
+@pytest.fixture(scope="module")
+def toycar():
+    return load_mesh(shared_path("assets", "meshes", "toycar", "ToyCar.gltf"))
+
+
+def test_toycar_is_scaled_to_a_car_and_grounded(toycar):
+    assert any("scaled by" in r for r in toycar.repairs)
+    painted = toycar.painted > 0.5
+    body = toycar.positions[painted]
+    length = body[:, 2].max() - body[:, 2].min()
+    width = body[:, 0].max() - body[:, 0].min()
+    assert length == pytest.approx(4.5, rel=0.05)  # length along Z, as the scene expects
+    assert width < 0.7 * length
+    # The car (body and tyres) stands on y = 0; the display cloth is scenery and lies below.
+    near_body = (np.abs(toycar.positions[:, 0]) < width / 2) & (np.abs(toycar.positions[:, 2]) < length / 2)
+    assert np.percentile(toycar.positions[near_body & painted, 1], 1) > 0.0
+
+
+def test_toycar_body_is_marked_by_its_clearcoat(toycar):
+    _, area = face_normals(toycar.positions, toycar.indices)
+    painted = toycar.painted[toycar.indices].min(axis=1) > 0.5
+    fraction = area[painted].sum() / area.sum()
+    assert 0.01 < fraction < 0.5  # the cloth is most of the area
+    body_top = toycar.positions[toycar.painted > 0.5][:, 1].max()
+    assert body_top > 0.8 * toycar.positions[:, 1].max()  # the roof is paint
+    # The tyres' contact patch (lowest car vertices) is not paint.
+    car_vertices = toycar.positions[:, 1] >= 0.0
+    lowest = car_vertices & (toycar.positions[:, 1] < 0.02)
+    assert lowest.any() and (toycar.painted[lowest] < 0.5).all()
+
+
+# ------------------------------------------------------------------------- files, round trips
+
+
+def _sphere_in_metres(radius: float = 0.8) -> trimesh.Trimesh:
+    return trimesh.creation.icosphere(subdivisions=3, radius=radius)
+
+
+@pytest.mark.parametrize("suffix", ["obj", "ply", "stl", "glb"])
+def test_round_trip_keeps_shape_and_frames_it(tmp_path, suffix):
+    source = _sphere_in_metres()
+    source.apply_translation((3.0, 5.0, -2.0))
+    path = tmp_path / f"ball.{suffix}"
+    source.export(path)
+    loaded = load_mesh(path)
+    assert loaded.triangle_count() == len(source.faces)
+    lo, hi = loaded.bounds
+    assert np.allclose(hi - lo, source.extents, atol=1e-4)  # 1.6 m: already metres, not rescaled
+    assert abs(lo[1]) < 1e-6 and np.allclose((lo + hi)[[0, 2]], 0.0, atol=1e-6)
+    assert loaded.painted.min() == 1.0  # the only part is the largest part
+    assert np.allclose(np.linalg.norm(loaded.normals, axis=1), 1.0, atol=1e-5)
+    radial = loaded.positions - 0.5 * (lo + hi)
+    assert np.all(np.einsum("vk,vk->v", loaded.normals, radial) > 0)  # outward
+    assert signed_volume(loaded.positions, loaded.indices) > 0
+
+
+def test_stl_box_keeps_hard_edges(tmp_path):
+    path = tmp_path / "box.stl"
+    trimesh.creation.box(extents=(2.0, 1.0, 3.0)).export(path)
+    box = load_mesh(path)
+    assert any("no normals" in r for r in box.repairs)
+    fn, _ = face_normals(box.positions, box.indices)
+    # 90 deg edges exceed the crease angle: each corner's normal is its face's.
+    assert np.allclose(np.einsum("tk,tck->tc", fn, box.normals[box.indices]), 1.0, atol=1e-6)
+
+
+def test_zero_nan_and_flipped_normals_are_repaired(tmp_path):
+    ball = _sphere_in_metres()
+    normals = np.asarray(ball.vertex_normals).copy()
+    normals[:7] = 0.0
+    normals[7:12] = np.nan
+    normals[12:15] = -normals[12:15]  # three normals pointing into the ball
+    faces = np.asarray(ball.faces).copy()
+    faces[:20] = faces[:20, ::-1]  # twenty triangles wound the wrong way
+    path = tmp_path / "broken.ply"
+    trimesh.Trimesh(ball.vertices, faces, vertex_normals=normals, process=False).export(path)
+    loaded = load_mesh(path)
+    text = " | ".join(loaded.repairs)
+    assert "7 zero and 5 NaN" in text
+    assert "flipped the winding of 20 triangles" in text
+    assert "3 normals that pointed against" in text
+    assert np.all(np.isfinite(loaded.normals))
+    assert np.allclose(np.linalg.norm(loaded.normals, axis=1), 1.0, atol=1e-5)
+    centre = 0.5 * (loaded.bounds[0] + loaded.bounds[1])
+    assert np.all(np.einsum("vk,vk->v", loaded.normals, loaded.positions - centre) > 0)
+    fn, _ = face_normals(loaded.positions, loaded.indices)
+    assert np.all(np.einsum("tk,tk->t", fn, loaded.positions[loaded.indices].mean(1) - centre) > 0)
+
+
+def test_inside_out_closed_mesh_is_turned(tmp_path):
+    ball = _sphere_in_metres()
+    path = tmp_path / "inverted.ply"
+    trimesh.Trimesh(ball.vertices, ball.faces[:, ::-1], vertex_normals=-ball.vertex_normals, process=False).export(path)
+    loaded = load_mesh(path)
+    assert any("inside out" in r for r in loaded.repairs)
+    assert signed_volume(loaded.positions, loaded.indices) > 0
+
+
+def test_millimetres_are_scaled_and_length_turned_onto_z(tmp_path):
+    # A 4200 x 1500 x 1800 mm block, longest along X.
+    path = tmp_path / "block_mm.stl"
+    trimesh.creation.box(extents=(4200.0, 1500.0, 1800.0)).export(path)
+    block = load_mesh(path)
+    lo, hi = block.bounds
+    assert hi[2] - lo[2] == pytest.approx(load_mod.CAR_LENGTH_M, rel=1e-5)
+    assert hi[0] - lo[0] == pytest.approx(1800.0 * load_mod.CAR_LENGTH_M / 4200.0, rel=1e-5)
+    assert any("turned 90 deg" in r for r in block.repairs) and any("not in metres" in r for r in block.repairs)
+
+
+def test_paint_part_by_name_and_by_choice(tmp_path):
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.creation.box(extents=(1.8, 1.0, 4.5)), geom_name="CarBody_main", node_name="CarBody_main")
+    wheel = trimesh.creation.cylinder(radius=0.3, height=0.2)  # axis along its own Z
+    axle = trimesh.transformations.rotation_matrix(np.pi / 2, (0, 1, 0))  # ... turned onto X
+    axle[:3, 3] = (0.85, -0.5, 1.4)  # front right, hanging below the body
+    scene.add_geometry(wheel, geom_name="wheel_fl", node_name="wheel_fl", transform=axle)
+    path = tmp_path / "named.glb"
+    scene.export(path)
+    by_name = load_mesh(path)  # 'body' is a case-insensitive substring of 'CarBody_main'
+    assert 0.0 < by_name.painted.mean() < 1.0
+    top = np.argmax(by_name.positions[:, 1])
+    assert by_name.painted[top] == 1.0
+    lowest = np.argmin(by_name.positions[:, 1])
+    assert by_name.painted[lowest] == 0.0  # the wheel hangs below the body
+    assert abs(by_name.bounds[0][1]) < 1e-6  # wheels on the ground
+    by_choice = load_mesh(path, paint_part="wheel")
+    assert by_choice.painted[lowest] == 1.0 and by_choice.painted[top] == 0.0
+    with pytest.raises(MeshError, match="paint_part 'door' matches no part; parts are CarBody_main, wheel_fl"):
+        load_mesh(path, paint_part="door")
+
+
+def test_node_transforms_are_applied(tmp_path):
+    scene = trimesh.Scene()
+    transform = trimesh.transformations.rotation_matrix(np.pi / 2, (1, 0, 0))  # Z-up length onto -Y... then back
+    box = trimesh.creation.box(extents=(1.8, 4.5, 1.4))  # long along Y in its own frame
+    scene.add_geometry(box, geom_name="paint", node_name="paint", transform=transform)
+    path = tmp_path / "rotated.glb"
+    scene.export(path)
+    loaded = load_mesh(path)
+    lo, hi = loaded.bounds
+    assert np.allclose(hi - lo, (1.8, 1.4, 4.5), atol=1e-5)
+
+
+# ----------------------------------------------------------------------------- refused files
+
+
+def test_missing_unsupported_and_empty_files_are_refused(tmp_path):
+    with pytest.raises(MeshError, match="no such file"):
+        load_mesh(tmp_path / "nothing.obj")
+    (tmp_path / "car.fbx").write_bytes(b"x")
+    with pytest.raises(MeshError, match=r"unsupported suffix '.fbx'"):
+        load_mesh(tmp_path / "car.fbx")
+    (tmp_path / "empty.ply").write_bytes(b"")
+    with pytest.raises(MeshError, match=r"empty.ply: is empty \(0 bytes\)"):
+        load_mesh(tmp_path / "empty.ply")
+
+
+def test_corrupt_file_is_refused_with_its_format(tmp_path):
+    path = tmp_path / "corrupt.glb"
+    path.write_bytes(b"glTF\x02\x00\x00\x00" + b"\xff" * 64)
+    with pytest.raises(MeshError, match="corrupt.glb: cannot be read as GLB"):
+        load_mesh(path)
+
+
+def test_file_over_the_size_limit_is_refused(tmp_path, monkeypatch):
+    path = tmp_path / "ball.ply"
+    _sphere_in_metres().export(path)
+    monkeypatch.setattr(load_mod, "MAX_FILE_BYTES", 1000)
+    with pytest.raises(MeshError, match=r"bytes, at most 1,000"):
+        load_mesh(path)
+
+
+def test_too_many_triangles_is_refused(tmp_path, monkeypatch):
+    path = tmp_path / "ball.ply"
+    _sphere_in_metres().export(path)  # 1,280 triangles
+    monkeypatch.setattr(load_mod, "MAX_TRIANGLES", 1000)
+    with pytest.raises(MeshError, match=r"has 1,280 triangles, at most 1,000"):
+        load_mesh(path)
+
+
+def test_file_without_triangles_is_refused(tmp_path):
+    path = tmp_path / "points.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\n")
+    with pytest.raises(MeshError, match="has no triangles"):
+        load_mesh(path)
+
+
+def test_all_nan_positions_are_refused(tmp_path):
+    path = tmp_path / "nan.obj"
+    path.write_text("v nan nan nan\nv nan 1 0\nv 0 nan 0\nf 1 2 3\n")
+    with pytest.raises(MeshError, match="NaN or infinite"):
+        load_mesh(path)
+
+
+def test_only_degenerate_triangles_is_refused(tmp_path):
+    path = tmp_path / "flat.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nv 3 0 0\nf 1 2 3\nf 2 3 4\nf 1 1 2\n")
+    with pytest.raises(MeshError, match="no triangle is left"):
+        load_mesh(path)
+
+
+def test_degenerate_and_nan_triangles_are_dropped_and_reported(tmp_path):
+    ball = _sphere_in_metres()
+    vertices = np.vstack([ball.vertices, [[np.nan, 0.0, 0.0]]])
+    nan_index = len(vertices) - 1
+    faces = np.vstack([ball.faces, [[0, 0, 1], [0, 1, nan_index]]])
+    path = tmp_path / "dirty.obj"
+    path.write_text(
+        "".join(f"v {x} {y} {z}\n" for x, y, z in vertices) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces)
+    )
+    loaded = load_mesh(path)
+    assert loaded.triangle_count() == len(ball.faces)
+    text = " | ".join(loaded.repairs)
+    assert "dropped 1 triangles with NaN" in text and "dropped 1 degenerate" in text
+    assert np.all(np.isfinite(loaded.positions)) and np.all(np.isfinite(np.concatenate(loaded.bounds)))
