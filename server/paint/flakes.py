@@ -229,21 +229,19 @@ def glint(n: np.ndarray, h: np.ndarray, lobe_rad: float = LOBE_RAD, g_floor: flo
     return np.exp((np.sum(n * h, axis=-1) - 1.0) / (lobe_rad * lobe_rad)) + g_floor
 
 
-def _correction_level(rgba: np.ndarray, grid: np.ndarray, chunk: int = 4096) -> np.ndarray:
-    # exact mean over the stored level: group texels by identical normal (one per flake)
-    texels = rgba.reshape(-1, 4).astype(np.float64)
-    lit = texels[:, 3] > 0
-    normals, inverse = np.unique(texels[lit, :3], axis=0, return_inverse=True)
-    weights = np.bincount(inverse.ravel(), weights=texels[lit, 3], minlength=normals.shape[0])
-    h = grid.reshape(-1, 3)
-    total = np.zeros(h.shape[0])
-    for start in range(0, normals.shape[0], chunk):
-        nb, wb = normals[start : start + chunk], weights[start : start + chunk]
-        lobe = np.exp((nb @ h.T - 1.0) / (LOBE_RAD * LOBE_RAD))
-        total += wb @ lobe
-    n_texels = texels.shape[0]
-    mean_c = texels[:, 3].sum() / n_texels
-    return (total / n_texels + G_FLOOR * mean_c).reshape(grid.shape[:2])
+def _flake_lobes(normals: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """exp((n_f . h_ij - 1) / lobe^2) for every flake and grid node, (flakes, M * M) float64."""
+    return np.exp((normals @ grid.reshape(-1, 3).T - 1.0) / (LOBE_RAD * LOBE_RAD))
+
+
+def _correction_level(dominant: np.ndarray, coverage: np.ndarray, lobes: np.ndarray, m: int) -> np.ndarray:
+    """mean over the level's texels of c g(n, h_ij): the texels of one flake share its normal, so
+    the mean is the coverage-weighted sum of the flakes' lobes (exact, the same numbers the
+    level stores), plus the floor times the mean coverage."""
+    lit = dominant >= 0
+    weights = np.bincount(dominant[lit], weights=coverage[lit], minlength=lobes.shape[0])
+    n_texels = dominant.size
+    return ((weights @ lobes) / n_texels + G_FLOOR * coverage.sum() / n_texels).reshape(m, m)
 
 
 def build_flakes(paint: PaintFile | Flakes, size: int = 256, seed: int = 0) -> FlakeTextures | None:
@@ -273,11 +271,13 @@ def build_flakes(paint: PaintFile | Flakes, size: int = 256, seed: int = 0) -> F
     normals = _flake_normals(max(count, 1), flakes.orientation_spread_deg, rng)
     normals = normals.astype(np.float32).astype(np.float64)  # what the GPU stores
     grid = correction_grid()
+    lobes = _flake_lobes(normals, grid)
     levels, corrections = [], []
     for k in range(int(np.log2(size)) + 1):
-        rgba, _, _ = _dominant_level(ids, normals, k)
+        rgba, dominant, coverage = _dominant_level(ids, normals, k)
         levels.append(rgba)
-        corrections.append(_correction_level(rgba, grid))
+        # the coverage the texel stores (float32) is the one the mean must use
+        corrections.append(_correction_level(dominant, rgba[..., 3].ravel().astype(np.float64), lobes, grid.shape[0]))
     return FlakeTextures(
         levels=levels,
         correction=np.stack(corrections).astype(np.float32),
