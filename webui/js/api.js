@@ -75,7 +75,8 @@ export const api = {
     form.append('file', file, file.name);
     return request('POST', '/api/paints/import', { body: form });
   },
-  createSession: (state) => request('POST', '/api/sessions', { json: state ? { state } : {} }),
+  /** POST /api/sessions: the body is a partial SceneState merged into the server's default. */
+  createSession: (state) => request('POST', '/api/sessions', { json: state ?? {} }),
   getSession: (id) => request('GET', `/api/sessions/${encodeURIComponent(id)}`),
   patchSession: (id, state) => request('PATCH', `/api/sessions/${encodeURIComponent(id)}`, { json: state }),
   snapshot: async (id, width, height) => {

@@ -18,19 +18,38 @@ export function viewportOrigins(layout, n) {
   return [[0, 0]];
 }
 
-/** Rows of the ΔE00 table from a /api/compare answer: [{a, b, values: {geometry: ΔE}, mean, max}]. */
+/**
+ * Rows of the ΔE00 table from a /api/compare answer, one row per pair of paints:
+ * [{a, b, values: {geometry name: ΔE00}, mean, max}]. Accepts the API's form
+ * ({paints, rows: [{geometry, delta_E_2000: {"a|b": ΔE}}]}) and the paint module's matrix form
+ * ({paints, aspecular_deg, delta_E: n x n x geometries}).
+ */
 export function compareRows(r) {
-  const pairs = r?.pairs ?? r?.data ?? (Array.isArray(r) ? r : null);
-  if (!Array.isArray(pairs)) return { geometries: [], rows: [] };
-  const geometries = r.geometries?.map((g) => (typeof g === 'string' ? g : g.name ?? `${g.incidence}as${g.aspecular}`)) ?? [];
-  const rows = pairs.map((p) => {
-    const a = p.a ?? p.paint_a ?? p.paints?.[0];
-    const b = p.b ?? p.paint_b ?? p.paints?.[1];
-    let values = p.delta_E ?? p.delta_e ?? p.dE00 ?? p.values ?? {};
-    if (Array.isArray(values)) values = Object.fromEntries(values.map((v, i) => [geometries[i] ?? String(i), typeof v === 'object' ? v.delta_E ?? v.value : v]));
-    for (const g of Object.keys(values)) if (!geometries.includes(g)) geometries.push(g);
-    const nums = Object.values(values).filter(Number.isFinite);
-    return { a, b, values, mean: p.mean ?? (nums.length ? nums.reduce((s, x) => s + x, 0) / nums.length : null), max: p.max ?? (nums.length ? Math.max(...nums) : null) };
+  const ids = r?.paints ?? [];
+  const pairs = new Map();
+  const geometries = [];
+  const put = (a, b, g, v) => {
+    const key = `${a}|${b}`;
+    if (!pairs.has(key)) pairs.set(key, { a, b, values: {} });
+    pairs.get(key).values[g] = v;
+    if (!geometries.includes(g)) geometries.push(g);
+  };
+  if (Array.isArray(r?.rows)) {
+    for (const row of r.rows) {
+      for (const [key, v] of Object.entries(row.delta_E_2000 ?? row.delta_E ?? {})) {
+        const [a, b] = key.split('|');
+        put(a, b, row.geometry, v);
+      }
+    }
+  } else if (Array.isArray(r?.delta_E)) {
+    const names = (r.aspecular_deg ?? []).map((a) => `45as${a}`);
+    for (let i = 0; i < ids.length; i++) for (let j = i + 1; j < ids.length; j++) {
+      r.delta_E[i][j].forEach((v, k) => put(ids[i], ids[j], names[k] ?? String(k), v));
+    }
+  }
+  const rows = [...pairs.values()].map((p) => {
+    const nums = Object.values(p.values).filter(Number.isFinite);
+    return { ...p, mean: nums.length ? nums.reduce((s, x) => s + x, 0) / nums.length : null, max: nums.length ? Math.max(...nums) : null };
   });
   return { geometries, rows };
 }

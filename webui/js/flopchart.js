@@ -12,6 +12,12 @@ import { svg } from './dom.js';
  *   sorted by aspecular angle (degrees)
  */
 export function flopRows(flop) {
+  if (Array.isArray(flop?.Lab) && Array.isArray(flop?.aspecular ?? flop?.aspecular_deg)) {
+    // column form: aspecular (n,) and Lab (n, 3)
+    const as = flop.aspecular ?? flop.aspecular_deg;
+    const inc = flop.incidence_deg ?? flop.incidence ?? 45;
+    return flopRows(as.map((a, i) => ({ incidence: inc, aspecular: a, name: `${inc}as${a}`, L: flop.Lab[i][0], a: flop.Lab[i][1], b: flop.Lab[i][2] })));
+  }
   let list = Array.isArray(flop) ? flop
     : flop?.angles ?? flop?.geometries ?? flop?.samples ?? flop?.data ?? flop?.lab ?? flop?.rows ?? null;
   if (list && !Array.isArray(list) && typeof list === 'object') {
@@ -24,7 +30,7 @@ export function flopRows(flop) {
     const a = r.a ?? r['a*'] ?? lab?.[1];
     const b = r.b ?? r['b*'] ?? lab?.[2];
     let as = r.aspecular ?? r.aspecular_deg ?? r.as ?? r.angle;
-    let inc = r.incidence ?? r.incidence_deg ?? null;
+    let inc = r.incidence ?? r.incidence_deg ?? flop?.incidence_deg ?? null;
     const name = r.name ?? r.geometry ?? '';
     const m = /^(\d+)as(-?\d+)$/.exec(name);
     if (as === undefined && m) { inc = Number(m[1]); as = Number(m[2]); }

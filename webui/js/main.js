@@ -3,7 +3,8 @@
 // Readiness markers for tests and automation, on <body>:
 //   data-frames         frames drawn so far
 //   data-state-version  the page's state version (bumped on every change)
-//   data-frame-seq      the state version the last drawn frame shows (the server echoes it)
+//   data-frame-seq      the `seq` of the state message the last drawn frame shows (server echo)
+//   data-frame-current  'true' when the drawn frame shows the page's present state
 //   data-quality        'interactive' | 'still': the tier of the last drawn frame
 //   data-connection     'connecting' | 'open' | 'closed'
 //   data-session        the server session id
@@ -26,6 +27,19 @@ import { FrameView } from './view.js';
 const HASH_DEBOUNCE_MS = 300;
 
 const $ = (id) => document.getElementById(id);
+
+/** Resolves at the first frame drawn, or after 3 s if none came (the panels must not wait
+ *  forever on a server that cannot render). */
+function waitForFirstFrame() {
+  return new Promise((resolve) => {
+    if (Number(document.body.dataset.frames) > 0) { resolve(); return; }
+    const obs = new MutationObserver(() => {
+      if (Number(document.body.dataset.frames) > 0) { obs.disconnect(); resolve(); }
+    });
+    obs.observe(document.body, { attributes: true, attributeFilter: ['data-frames'] });
+    setTimeout(() => { obs.disconnect(); resolve(); }, 3000);
+  });
+}
 
 function boot() {
   const fromLink = decodeHash(location.hash);
@@ -67,6 +81,12 @@ function boot() {
   const stream = new StreamClient(store, {
     onFrame: (bitmap, header, bytes, latency) => { view.draw(bitmap); hud.frame(header, bytes, latency); },
     onStatus: (kind, text) => hud.status(kind, text),
+    onServerState: (state) => {
+      const next = sanitize({ ...store.get(), ...state, viewport: store.get().viewport });
+      store.update(next);
+      compare.adopt(next);
+      catalog.render();
+    },
     onServerError: (msg) => hud.error(msg.field ? `${msg.field}: ${msg.reason}` : msg.reason ?? 'server error'),
   });
   $('conn-retry').addEventListener('click', () => stream.retryNow());
@@ -119,16 +139,20 @@ function boot() {
   });
 
   (async () => {
+    // The catalog's JSON decides the first paint; the stream starts before the list renders,
+    // so the first frame is not queued behind the swatches the list asks the server to render.
     const all = await catalog.all().catch(() => []);
     const ids = new Set(all.map((p) => p.id));
     if (!fromLink && all.length && !ids.has(store.get().paints[0])) store.update({ paints: [all[0].id] });
     const missing = store.get().paints.filter((id) => all.length && !ids.has(id));
     if (missing.length) hud.error(`Not in the catalog: ${missing.join(', ')}`);
     compare.adopt(store.get());
+    const started = stream.start();
+    api.environments().then((list) => lights.setEnvironments(list)).catch(() => lights.setEnvironments([]));
+    await waitForFirstFrame();
     await catalog.load();
     detail.show(store.get().paints[0]);
-    api.environments().then((list) => lights.setEnvironments(list)).catch(() => lights.setEnvironments([]));
-    await stream.start();
+    await started;
   })();
 
   window.clearcoat = { store, stream, view, catalog, compare, lights, detail };

@@ -33,6 +33,10 @@ export class StreamClient {
     this.retryTimer = null;
     this.sendPending = false;
     this.sentAt = new Map();      // seq (the store's version) -> performance.now() when sent
+    this.sentJson = new Map();    // seq -> the state sent with it, as JSON (0: the session's creation)
+    this.lastSentJson = null;     // what the server holds now, as far as this page knows
+    this.shownJson = null;        // the state the frame on screen shows
+    store.subscribe(() => this.markCurrent());
     this.lastShownId = -1;
     this.frameCounter = 0;
     this.stopped = false;
@@ -51,13 +55,29 @@ export class StreamClient {
       if (this.sessionId) {
         try {
           await api.getSession(this.sessionId);
+          this.lastSentJson = null;  // the server may hold another state by now: resend on open
+          this.sentJson.clear();
         } catch (err) {
           if (err instanceof ApiError && err.status === 404) this.sessionId = null;  // server forgot it
           else throw err;
         }
       }
       if (!this.sessionId) {
-        const s = await api.createSession(this.wireState());
+        let s;
+        const json = JSON.stringify(this.wireState());
+        this.sentJson.clear();
+        try {
+          s = await api.createSession(JSON.parse(json));
+          this.sentJson.set(0, json);  // frames before any state message show this
+          this.lastSentJson = json;
+        } catch (err) {
+          // The state was refused (a paint from a link that is gone, say): say why, start from the
+          // server's default and let the stream report each refused field.
+          if (!(err instanceof ApiError) || err.status < 400 || err.status >= 500) throw err;
+          this.hooks.onServerError({ field: err.problems[0]?.field, reason: err.message });
+          s = await api.createSession({});
+          this.lastSentJson = null;
+        }
         this.sessionId = s.id ?? s.session_id;
         this.streamUrl = s.stream_url ?? null;
         document.body.dataset.session = this.sessionId;
@@ -76,7 +96,7 @@ export class StreamClient {
       this.attempt = 0;
       document.body.dataset.connection = 'open';
       this.hooks.onStatus('open', '');
-      this.sendNow();
+      this.sendNow();  // sends only what the server does not hold yet
     };
     ws.onmessage = (ev) => {
       if (typeof ev.data === 'string') this.onText(ev.data);
@@ -86,6 +106,13 @@ export class StreamClient {
       if (this.ws !== ws) return;
       this.ws = null;
       if (this.stopped) return;
+      if (this.takenOver) {
+        // Another page took this session's stream: reconnecting would take it back and forth.
+        this.takenOver = false;
+        document.body.dataset.connection = 'closed';
+        this.hooks.onStatus('closed', 'Another window took over this review session.');
+        return;
+      }
       // 4404 (or a policy close right away) is how a server says "no such session".
       if (ev.code === 4404) this.sessionId = null;
       this.scheduleReconnect(ev.reason || `connection closed (code ${ev.code})`);
@@ -124,7 +151,12 @@ export class StreamClient {
 
   sendNow() {
     if (!this.ws || this.ws.readyState !== WebSocket.OPEN) return;
+    const json = JSON.stringify(this.wireState());
+    if (json === this.lastSentJson) return;  // the server renders nothing for an unchanged state
+    this.lastSentJson = json;
     this.sentVersion = this.store.version;
+    this.sentJson.set(this.sentVersion, json);
+    if (this.sentJson.size > 64) this.sentJson.delete([...this.sentJson.keys()].find((k) => k !== 0));
     this.sentAt.set(this.sentVersion, performance.now());
     this.ws.send(JSON.stringify({ type: 'state', seq: this.sentVersion, state: this.wireState() }));
   }
@@ -132,9 +164,11 @@ export class StreamClient {
   onText(text) {
     let msg;
     try { msg = JSON.parse(text); } catch { return; }
-    if (msg.type === 'error') this.hooks.onServerError(msg);
-    else if (msg.type === 'session' || msg.type === 'hello') {
-      if (msg.id) this.sessionId = msg.id;
+    if (msg.type === 'error') {
+      if (msg.field === 'session_id' && /took over/.test(msg.reason || '')) this.takenOver = true;
+      this.hooks.onServerError(msg);
+    } else if (msg.type === 'state' && msg.state) {
+      this.hooks.onServerState?.(msg.state);  // changed through PATCH /api/sessions/{id}
     }
   }
 
@@ -161,8 +195,16 @@ export class StreamClient {
       latency = performance.now() - sent;
       for (const k of this.sentAt.keys()) if (k <= header.client_seq) this.sentAt.delete(k);
     }
+    this.shownJson = this.sentJson.get(header.client_seq) ?? null;
     this.hooks.onFrame(bitmap, header, buf.byteLength, latency);
+    this.markCurrent();
     this.ack(frameId);
+  }
+
+  /** data-frame-current: 'true' when the frame on screen shows the page's present state. */
+  markCurrent() {
+    const current = this.shownJson !== null && this.shownJson === JSON.stringify(this.wireState());
+    document.body.dataset.frameCurrent = String(current);
   }
 
   ack(frameId) {

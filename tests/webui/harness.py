@@ -1,0 +1,149 @@
+"""Browser test harness: a real server (``python -m server serve`` in a subprocess on a free
+port, a temporary database), the test paints, and helpers that read the page's state and frame.
+Used by the fixtures in conftest.py and by tools/screenshots.py.
+
+Readiness comes from the page's own markers on <body> (webui/js/main.js): ``data-frames``,
+``data-state-version``, ``data-frame-seq`` (the state version the last frame shows, echoed by
+the server), ``data-quality`` and ``data-connection``; tests wait on them, never on sleeps.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+from PIL import Image
+
+from tests.webui.paints import TEST_PAINTS, paint_json
+
+REPO = Path(__file__).resolve().parents[2]
+CHROMIUM = os.environ.get("CLEARCOAT_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+#: The browser window: small enough that llvmpipe renders a still frame in well under a second
+#: on the 2-core CI machine, big enough for the page's three columns.
+WINDOW = {"width": 1200, "height": 720}
+#: Server start-up on 2 shared cores: imports, catalog load, GL thread (no frame yet).
+SERVER_START_TIMEOUT_S = 60.0
+#: The first frame of a fresh server compiles shaders and bakes textures; a warm-up snapshot
+#: pays that before the timed tests.
+WARMUP_TIMEOUT_S = 180.0
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class ServerProcess:
+    """``python -m server serve`` in a subprocess; restartable on the same port and database."""
+
+    def __init__(self, database: Path, log_path: Path):
+        self.port = _free_port()
+        self.database = database
+        self.log_path = log_path
+        self.proc: subprocess.Popen | None = None
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def start(self) -> None:
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        log = open(self.log_path, "ab")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "server", "serve", "--host", "127.0.0.1", "--port", str(self.port),
+             "--database", str(self.database), "--log-level", "warning"],
+            cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT,
+        )  # fmt: skip
+        deadline = time.monotonic() + SERVER_START_TIMEOUT_S
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"server exited with {self.proc.returncode}; log:\n{self.log_tail()}")
+            try:
+                if httpx.get(self.url + "/healthz", timeout=2.0).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.2)
+        raise RuntimeError(f"server did not answer /healthz in {SERVER_START_TIMEOUT_S} s; log:\n{self.log_tail()}")
+
+    def stop(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.proc = None
+
+    def log_tail(self, n: int = 4000) -> str:
+        try:
+            return self.log_path.read_text(errors="replace")[-n:]
+        except OSError:
+            return ""
+
+
+def seed_paints(base_url: str) -> None:
+    """Put the test paints into the user catalog (409: already there from an earlier start)."""
+    for pid in TEST_PAINTS:
+        r = httpx.post(base_url + "/api/paints", json=paint_json(pid), timeout=30.0)
+        assert r.status_code in (201, 409), f"seeding {pid}: {r.status_code} {r.text}"
+
+
+def warm_up(base_url: str) -> None:
+    """One still frame of each layout, so shader compiles and paint bakes are done."""
+    r = httpx.post(base_url + "/api/sessions", json={"paints": ["webui-red"]}, timeout=30.0)
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
+    for patch in ({}, {"paints": ["webui-blue", "webui-green", "webui-yellow", "webui-red"], "layout": {"kind": "grid"}}):
+        if patch:
+            assert httpx.patch(f"{base_url}/api/sessions/{sid}", json=patch, timeout=30.0).status_code == 200
+        snap = httpx.get(f"{base_url}/api/sessions/{sid}/snapshot.png", params={"width": 320, "height": 200}, timeout=WARMUP_TIMEOUT_S)
+        assert snap.status_code == 200, snap.text
+    httpx.delete(f"{base_url}/api/sessions/{sid}", timeout=10.0)
+    # swatches are rendered on the GL thread too, once per paint, then cached
+    for pid in httpx.get(base_url + "/api/paints", params={"limit": 100}, timeout=30.0).json()["data"]:
+        httpx.get(f"{base_url}/api/paints/{pid['id']}/swatch.png", timeout=WARMUP_TIMEOUT_S)
+
+
+# --- helpers used by the tests ---------------------------------------------------------------
+
+
+def open_review(page, base_url: str, hash_: str = "", timeout_ms: float = 5000) -> float:
+    """Open the page and wait for its first frame; return the seconds that took."""
+    t0 = time.monotonic()
+    page.goto(base_url + "/" + hash_)
+    page.wait_for_function("Number(document.body.dataset.frames) > 0", timeout=timeout_ms)
+    return time.monotonic() - t0
+
+
+def wait_still(page, timeout_ms: float = 20000) -> None:
+    """Wait until the shown frame is the still tier of the page's latest state."""
+    page.wait_for_function(
+        """() => { const d = document.body.dataset;
+                   return d.connection === 'open' && d.quality === 'still'
+                          && d.frameCurrent === "true"; }""",
+        timeout=timeout_ms,
+    )
+
+
+def frame_pixels(page) -> np.ndarray:
+    """The frame on the page's canvas as (H, W, 3) uint8 sRGB."""
+    url = page.evaluate("document.getElementById('frame').toDataURL('image/png')")
+    data = base64.b64decode(url.split(",", 1)[1])
+    return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
+
+
+def state(page) -> dict:
+    return page.evaluate("structuredClone(window.clearcoat.store.get())")

@@ -1,0 +1,280 @@
+"""The review page in a real browser against a real server (issue 5's list of what must hold).
+
+Colours are judged in perceptual units: the hue angle of what the frame shows against the
+paint's measured hue (tests/webui/colour.py), and ΔE00 between frames.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+
+import httpx
+import numpy as np
+import pytest
+from PIL import Image
+
+from server.paint.colorimetry import image_delta_E
+from tests.webui.colour import assert_shows
+from tests.webui.harness import frame_pixels, open_review, state, wait_still
+from tests.webui.paints import TEST_PAINTS, bad_paint_json
+
+pytestmark = pytest.mark.browser
+
+#: The issue's bound on the first frame, from navigation (server already warm).
+FIRST_FRAME_S = 5.0
+#: ΔE00 (mean over the frame) that a real camera move exceeds by far and a re-render of one
+#: state stays under: JPEG noise between two encodes of one image is ~0.3.
+MOVED_DELTA_E = 3.0
+SAME_DELTA_E = 1.0
+
+
+def pick(page, paint_id: str) -> None:
+    page.click(f'button.pick[data-paint="{paint_id}"]')
+    page.wait_for_function(f"window.clearcoat.store.get().paints[0] === {json.dumps(paint_id)}")
+    wait_still(page)
+
+
+def compare_with(page, *paint_ids: str) -> None:
+    for pid in paint_ids:
+        page.check(f'input[data-compare="{pid}"]')
+
+
+def columns(shape, x0: float, x1: float) -> np.ndarray:
+    """Mask of the pixels between fractions x0 and x1 of the width."""
+    h, w = shape[:2]
+    m = np.zeros((h, w), dtype=bool)
+    m[:, int(x0 * w) : int(x1 * w)] = True
+    return m
+
+
+def test_first_frame_within_5_s_and_sized_to_the_view(page, live_server):
+    seconds = open_review(page, live_server.url, timeout_ms=FIRST_FRAME_S * 1000)
+    assert seconds <= FIRST_FRAME_S
+    wait_still(page)
+    css = page.evaluate("(() => { const r = document.getElementById('frame').getBoundingClientRect(); return [r.width, r.height]; })()")
+    px = frame_pixels(page)
+    # the still frame is rendered at the canvas's size in device pixels (dpr 1 here)
+    assert abs(px.shape[1] - css[0]) <= 1 and abs(px.shape[0] - css[1]) <= 1, (px.shape, css)
+    vp = state(page)["viewport"]
+    assert (vp["width_px"], vp["height_px"]) == (round(css[0]), round(css[1]))
+
+
+def test_resize_follows_the_window(page, live_server):
+    open_review(page, live_server.url)
+    wait_still(page)
+    before = state(page)["viewport"]
+    page.set_viewport_size({"width": 1000, "height": 640})
+    page.wait_for_function(f"window.clearcoat.store.get().viewport.width_px !== {before['width_px']}")
+    wait_still(page)
+    vp = state(page)["viewport"]
+    px = frame_pixels(page)
+    assert vp["width_px"] < before["width_px"] and vp["height_px"] < before["height_px"]
+    assert (px.shape[1], px.shape[0]) == (vp["width_px"], vp["height_px"])
+
+
+def test_drag_orbits_and_changes_the_frame(page, live_server):
+    open_review(page, live_server.url)
+    pick(page, "webui-red")
+    before, cam0 = frame_pixels(page), state(page)["camera"]
+    box = page.locator("#frame").bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(cx, cy)
+    page.mouse.down()
+    for i in range(1, 11):
+        page.mouse.move(cx + 20 * i, cy + 3 * i)
+    page.mouse.up()
+    wait_still(page)
+    after, cam1 = frame_pixels(page), state(page)["camera"]
+    # 200 px right at 0.3 deg/px: the car turns 60 deg (azimuth decreases: the scene follows the pointer)
+    assert cam1["azimuth_deg"] == pytest.approx(cam0["azimuth_deg"] - 60.0, abs=0.5)
+    assert cam1["elevation_deg"] > cam0["elevation_deg"]
+    assert image_delta_E(before, after).mean > MOVED_DELTA_E
+
+
+def test_keyboard_and_wheel_move_the_camera_and_double_click_resets(page, live_server):
+    open_review(page, live_server.url)
+    wait_still(page)
+    cam0 = state(page)["camera"]
+    page.focus("#frame")
+    page.keyboard.press("ArrowLeft")
+    page.keyboard.press("+")
+    page.wait_for_function("window.clearcoat.store.get().camera.azimuth_deg !== %r" % cam0["azimuth_deg"])
+    cam1 = state(page)["camera"]
+    assert cam1["azimuth_deg"] == pytest.approx(cam0["azimuth_deg"] + 5.0)
+    assert cam1["distance_m"] < cam0["distance_m"]
+    box = page.locator("#frame").bounding_box()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.mouse.wheel(0, 300)
+    page.wait_for_function("window.clearcoat.store.get().camera.distance_m > %r" % cam1["distance_m"])
+    page.dblclick("#frame")
+    page.wait_for_function("window.clearcoat.store.get().camera.azimuth_deg === %r" % cam0["azimuth_deg"])
+    assert state(page)["camera"]["distance_m"] == pytest.approx(cam0["distance_m"])
+    wait_still(page)
+
+
+def test_picking_a_paint_changes_the_colour_the_right_way(page, live_server):
+    open_review(page, live_server.url)
+    pick(page, "webui-red")
+    red = frame_pixels(page)
+    assert_shows(red, "webui-red")
+    pick(page, "webui-blue")
+    blue = frame_pixels(page)
+    assert_shows(blue, "webui-blue")
+    pick(page, "webui-yellow")
+    assert_shows(frame_pixels(page), "webui-yellow")
+
+
+def test_wipe_shows_paint_a_left_and_paint_b_right(page, live_server):
+    open_review(page, live_server.url)
+    wait_still(page)
+    compare_with(page, "webui-red", "webui-blue")
+    page.wait_for_function("window.clearcoat.store.get().layout.kind === 'wipe'")
+    wait_still(page)
+    px = frame_pixels(page)
+    s = state(page)
+    assert s["paints"] == ["webui-red", "webui-blue"] and s["layout"]["divider"] == 0.5
+    # 3 % either side of the divider is left out (the divider line, antialiasing)
+    assert_shows(px, "webui-red", columns(px.shape, 0.0, 0.47))
+    assert_shows(px, "webui-blue", columns(px.shape, 0.53, 1.0))
+    # the divider drags: at 30 % of the width, the band 35-47 % now shows paint B
+    box = page.locator("#stage").bounding_box()
+    grip = page.locator("#wipe-divider").bounding_box()
+    page.mouse.move(grip["x"] + grip["width"] / 2, grip["y"] + grip["height"] / 2)
+    page.mouse.down()
+    page.mouse.move(box["x"] + 0.3 * box["width"], grip["y"] + grip["height"] / 2, steps=5)
+    page.mouse.up()
+    wait_still(page)
+    assert state(page)["layout"]["divider"] == pytest.approx(0.3, abs=0.01)
+    px = frame_pixels(page)
+    assert_shows(px, "webui-red", columns(px.shape, 0.0, 0.27))
+    assert_shows(px, "webui-blue", columns(px.shape, 0.35, 0.47))
+    # the ΔE00 table lists the pair
+    page.wait_for_selector("table[data-table=compare] tbody tr")
+
+
+def test_grid_shows_four_paints(page, live_server):
+    open_review(page, live_server.url)
+    wait_still(page)
+    ids = ["webui-red", "webui-blue", "webui-green", "webui-yellow"]
+    compare_with(page, *ids)
+    page.check('input[name="layout"][value="grid"]')
+    page.wait_for_function("window.clearcoat.store.get().layout.kind === 'grid' && window.clearcoat.store.get().paints.length === 4")
+    wait_still(page)
+    px = frame_pixels(page)
+    h, w = px.shape[:2]
+    # reading order: paint 0 top left, 1 top right, 2 bottom left, 3 bottom right
+    for i, pid in enumerate(ids):
+        region = np.zeros((h, w), dtype=bool)
+        y0, x0 = (i // 2) * h // 2, (i % 2) * w // 2
+        region[y0 + 4 : y0 + h // 2 - 4, x0 + 4 : x0 + w // 2 - 4]= True
+        assert_shows(px, pid, region)
+    assert page.locator("#viewport-labels [data-label]").count() == 4 or page.locator("#compare-list li").count() == 4
+
+
+def test_snapshot_downloads_a_png_of_the_view_size(page, live_server):
+    open_review(page, live_server.url)
+    pick(page, "webui-green")
+    with page.expect_download() as info:
+        page.click("#snapshot")
+    path = info.value.path()
+    data = open(path, "rb").read()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    img = Image.open(io.BytesIO(data))
+    vp = state(page)["viewport"]
+    assert img.size == (round(vp["width_px"] * vp["device_pixel_ratio"]), round(vp["height_px"] * vp["device_pixel_ratio"]))
+    assert info.value.suggested_filename.endswith(".png")
+    # the snapshot is the still frame the page shows (JPEG vs PNG: small ΔE00)
+    shown = frame_pixels(page)
+    assert image_delta_E(shown, np.asarray(img.convert("RGB"))).mean < 2.0
+
+
+def test_link_reopens_the_same_state(page, live_server, browser):
+    open_review(page, live_server.url)
+    pick(page, "webui-blue")
+    page.focus("#frame")
+    for key in ("ArrowRight", "ArrowRight", "ArrowUp", "-"):
+        page.keyboard.press(key)
+    page.click('button[data-light-preset="lowsun"]')
+    wait_still(page)
+    page.wait_for_function("location.hash.length > 3")
+    page.wait_for_timeout(400)  # the hash follows 300 ms after the last change
+    url = page.url
+    first = state(page)
+    pixels = frame_pixels(page)
+    other = browser.new_context(viewport=page.viewport_size, device_scale_factor=1).new_page()
+    try:
+        open_review(other, url.split("#")[0].rstrip("/"), "#" + url.split("#", 1)[1])
+        wait_still(other)
+        second = state(other)
+        for key in ("paints", "mesh", "environment", "camera", "lights", "layout", "exposure_ev"):
+            assert json.dumps(second[key], sort_keys=True) == json.dumps(first[key], sort_keys=True), key
+        assert image_delta_E(pixels, frame_pixels(other)).mean < SAME_DELTA_E
+    finally:
+        other.context.close()
+
+
+def test_bad_upload_shows_the_servers_error(page, live_server, tmp_path):
+    bad = json.dumps(bad_paint_json())
+    reply = httpx.post(live_server.url + "/api/paints", content=bad, headers={"content-type": "application/json"})
+    assert 400 <= reply.status_code < 500
+    open_review(page, live_server.url)
+    path = tmp_path / "bad-paint.json"
+    path.write_text(bad)
+    page.set_input_files("#upload-file", str(path))
+    page.click("#upload-submit")
+    page.wait_for_selector("#upload-result[data-outcome=error]")
+    shown = page.inner_text("#upload-result")
+    detail = reply.json()["detail"]
+    reasons = [d["reason"] if isinstance(d, dict) else str(d) for d in detail] if isinstance(detail, list) else [str(detail)]
+    for reason in reasons:
+        assert reason in shown, f"the page does not show the server's reason {reason!r}:\n{shown}"
+    assert str(reply.status_code) in shown
+
+
+def test_upload_of_a_good_paint_adds_it(page, live_server, tmp_path):
+    from tests.webui.paints import paint_json
+
+    doc = paint_json("webui-red")
+    doc["id"] = "webui-uploaded"
+    doc["name"] = "Uploaded Red"
+    httpx.delete(live_server.url + "/api/paints/webui-uploaded")
+    path = tmp_path / "webui-uploaded.json"
+    path.write_text(json.dumps(doc))
+    open_review(page, live_server.url)
+    page.set_input_files("#upload-file", str(path))
+    page.click("#upload-submit")
+    page.wait_for_selector("#upload-result[data-outcome=ok]")
+    page.wait_for_selector('button.pick[data-paint="webui-uploaded"]')
+    page.wait_for_function("window.clearcoat.store.get().paints[0] === 'webui-uploaded'")
+    wait_still(page)
+    assert_shows(frame_pixels(page), "webui-red")
+
+
+def test_detail_panel_shows_flop_chart_and_measurements(page, live_server):
+    open_review(page, live_server.url)
+    pick(page, "webui-red")
+    page.wait_for_selector('[data-detail-name="webui-red"]')
+    page.wait_for_selector("table[data-table=measurement] tbody tr")
+    rows = page.locator("table[data-table=measurement] tbody tr").count()
+    assert rows == 6  # the six MA-T6 geometries of the test paint
+    page.wait_for_selector("svg.flop-chart path[data-series=L]")
+    assert page.locator("svg.flop-chart circle.L").count() >= 3
+    assert page.inner_text("[data-flop-index]").strip() not in ("", "–")
+
+
+def test_page_reconnects_after_the_server_restarts(page, live_server):
+    open_review(page, live_server.url)
+    wait_still(page)
+    session = page.evaluate("document.body.dataset.session")
+    frames = int(page.evaluate("document.body.dataset.frames"))
+    live_server.stop()
+    page.wait_for_function("document.body.dataset.connection === 'closed'", timeout=10000)
+    assert page.locator("#conn-banner").is_visible()
+    assert "lost" in page.inner_text("#conn-text")
+    live_server.start()
+    # backoff tops out at 8 s; the server forgot the session, so the page makes a new one
+    page.wait_for_function(f"Number(document.body.dataset.frames) > {frames} && document.body.dataset.connection === 'open'", timeout=40000)
+    assert page.evaluate("document.body.dataset.session") != session
+    assert not page.locator("#conn-banner").is_visible()
+    wait_still(page)
