@@ -19,6 +19,7 @@ import importlib
 import inspect
 import json
 import logging
+import sys
 import threading
 import time
 from collections import deque
@@ -245,7 +246,26 @@ class GLThread:
         except BaseException as exc:  # handed to the caller, never kills the GL thread
             future.set_exception(exc)
 
+    def _interactive_state(self, renderer: Any, state: SceneState) -> SceneState:
+        """Honour ``interactive_scale`` with a renderer that has its own fixed scale.
+
+        A renderer whose constructor took ``interactive_scale`` needs nothing. One that exposes a
+        fixed ``INTERACTIVE_SCALE`` (``server.render.renderer``) gets the devicePixelRatio scaled
+        by setting / native, so the frame has the configured size (within the ratio's bounds).
+        """
+        if getattr(renderer, "interactive_scale", None) is not None:
+            return state
+        native = getattr(renderer, "INTERACTIVE_SCALE", None) or getattr(
+            sys.modules.get(type(renderer).__module__), "INTERACTIVE_SCALE", None
+        )
+        if not native or abs(self.settings.interactive_scale - native) < 1e-9:
+            return state
+        dpr = min(4.0, max(0.25, state.viewport.device_pixel_ratio * self.settings.interactive_scale / native))
+        return state.model_copy(update={"viewport": state.viewport.model_copy(update={"device_pixel_ratio": dpr})})
+
     def _timed_render(self, renderer: Any, state: SceneState, quality: str) -> tuple[np.ndarray, float]:
+        if quality == "interactive":
+            state = self._interactive_state(renderer, state)
         t0 = time.perf_counter()
         rgb = renderer.render(state, quality=quality)
         seconds = time.perf_counter() - t0
