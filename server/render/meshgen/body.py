@@ -39,6 +39,7 @@ class BodyGrid:
     positions: np.ndarray
     glass: np.ndarray
     segment_of_ring: np.ndarray  # (R,) index into SEGMENT_NAMES of the segment starting at ring point i
+    stations_z: np.ndarray  # (S,) z of each station before the nose / tail rake, metres
 
 
 def _control_points(z: float) -> np.ndarray:
@@ -79,7 +80,13 @@ def _control_points(z: float) -> np.ndarray:
 def _half_section(z: float) -> tuple[np.ndarray, np.ndarray]:
     """Sampled right half at station z: (N, 2) points and (N,) segment index of each sample."""
     points = _control_points(z)
-    points[:, 0] *= pf.plan_scale(z)
+    scale = pf.plan_scale(z)
+    points[:, 0] *= scale
+    # Round the ends in elevation too: toward the tip the section also shrinks in height about
+    # its middle (to 1 - END_HEIGHT_SHRINK at the tip), so the end face is domed, not a flat
+    # plane of coincident rings (whose floor and roof quads would be degenerate).
+    middle = 0.5 * (points[0, 1] + points[-1, 1])
+    points[:, 1] = middle + (points[:, 1] - middle) * (1.0 - pf.END_HEIGHT_SHRINK * (1.0 - scale))
     # Mirror the neighbours of both centre points, so the curve crosses x = 0 level (no ridge).
     padded = np.concatenate([points[1:2] * (-1, 1), points, points[-2:-1] * (-1, 1)])
     chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(padded, axis=0), axis=1))])
@@ -112,10 +119,22 @@ def loft(n_stations: int) -> BodyGrid:
         positions[k, :, 0] = half[ring_order, 0] * mirror
         positions[k, :, 1] = half[ring_order, 1]
         positions[k, :, 2] = zs[k]
+    positions[..., 2] -= _rake(positions[..., 1], positions[..., 2])
     # The segment a quad belongs to: for the left half, the right-half segment it mirrors.
     segment_ring = np.concatenate([segment_half[: n_half - 1], segment_half[ring_order[n_half - 1 :] - 1]])
     glass = _glass_quads(zs, positions, segment_ring)
-    return BodyGrid(positions=positions, glass=glass, segment_of_ring=segment_ring)
+    return BodyGrid(positions=positions, glass=glass, segment_of_ring=segment_ring, stations_z=zs)
+
+
+def _rake(y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Backward shift in z of the nose and tail by height: the bumper stands proud of the hood's
+    leading edge (and of the trunk lid's), as on a real car; 0 over the cabin, smooth in y and z."""
+    front = pf.smoothstep(pf.NOSE_RAKE_FROM_Z, pf.LENGTH_M / 2, z)
+    rear = pf.smoothstep(-pf.NOSE_RAKE_FROM_Z, -pf.LENGTH_M / 2, z)
+    above_bumper = pf.smoothstep(pf.BUMPER_TOP_Y, pf.HOOD_EDGE_Y, y)
+    below_bumper = pf.smoothstep(pf.BUMPER_LIP_Y, pf.BUMPER_LIP_Y - 0.12, y)
+    return (front * (pf.NOSE_RAKE_M * above_bumper + pf.LIP_TUCK_M * below_bumper)
+            - rear * (pf.TAIL_RAKE_M * above_bumper + pf.LIP_TUCK_M * below_bumper))
 
 
 def _glass_quads(zs: np.ndarray, positions: np.ndarray, segment_ring: np.ndarray) -> np.ndarray:

@@ -51,21 +51,22 @@ def build_car() -> list[CarPart]:
     grid = body_mod.loft(BODY_STATIONS)
     stations, ring = grid.positions.shape[:2]
     faces = grid_faces(stations, ring, wrap_rows=False, wrap_columns=True)
-    # grid_faces emits cell (k, i) at k * ring + i for both triangle halves.
-    glass_faces = np.concatenate([grid.glass.ravel(), grid.glass.ravel()])
+    # grid_faces emits cell (k, i) at k * ring + i, for both triangle halves in turn.
+    cell = np.tile(np.arange((stations - 1) * ring), 2)
     positions, faces, kept, _ = weld(grid.positions.reshape(-1, 3), faces)
-    glass_faces = glass_faces[kept]
+    cell = cell[kept]
+    glass = grid.glass.ravel()[cell]
     faces = orient_closed(positions, faces)
     normals = smooth(positions, faces)  # over the whole shell, so paint and glass meet smoothly
     parts = [
-        _sub_mesh("paint", positions, normals, faces[~glass_faces], np.array((0.5, 0.5, 0.5))),
-        _sub_mesh("glass", positions, normals, faces[glass_faces], np.array(GLASS_ALBEDO)),
+        _sub_mesh("paint", positions, normals, faces[~glass], np.array((0.5, 0.5, 0.5))),
+        _sub_mesh("glass", positions, normals, faces[glass], np.array(GLASS_ALBEDO)),
     ]
     tyres = [wheels.tyre(c) for c in wheels.wheel_centres()]
     parts.append(_join("tyres", [(p, n, f, np.broadcast_to(TYRE_ALBEDO, p.shape)) for p, f, n in tyres]))
     rims = [wheels.rim(c) for c in wheels.wheel_centres()]
-    trim = [(p, n, f, a) for p, f, n, a in rims] + _lamps_and_grille(positions, normals, faces[~glass_faces])
-    parts.append(_join("trim", trim))
+    lamps = _lamps_and_grille(positions, normals, faces[~glass], cell[~glass] // ring, cell[~glass] % ring, grid)
+    parts.append(_join("trim", [(p, n, f, a) for p, f, n, a in rims] + lamps))
     return parts
 
 
@@ -80,21 +81,31 @@ def _join(name: str, pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     )
 
 
-def _lamps_and_grille(positions, normals, paint_faces):
-    """Headlights, tail lights and the grille: patches of the paint shell lifted along its normal."""
-    centres = positions[paint_faces].mean(axis=1)
-    face_normal_z = normals[paint_faces].mean(axis=1)[:, 2]
-    x, y, z = np.abs(centres[:, 0]), centres[:, 1], centres[:, 2]
-    regions = [
-        # Headlights: the front corners, between the bumper and the hood line, facing forward.
-        ((z > 1.95) & (y > 0.60) & (y < 0.745) & (x > 0.38) & (face_normal_z > 0.25), HEADLIGHT_ALBEDO),
-        # Tail lights: the rear corners under the trunk lid, facing back.
-        ((z < -2.05) & (y > 0.77) & (y < 0.90) & (x > 0.40) & (face_normal_z < -0.3), TAIL_LIGHT_ALBEDO),
-        # Grille: the lower centre of the nose.
-        ((z > 2.15) & (y > 0.34) & (y < 0.56) & (x < 0.48) & (face_normal_z > 0.6), GRILLE_ALBEDO),
-    ]
+#: Lamps and grille as rectangles of the body grid: (first, end) ring quad of the right half
+#: (body.SEGMENT_SAMPLES: 21.. lower door, 28.. door, 35.. shoulder, 41.. belt ledge), the z
+#: range, and the plan-scale range (how far round the nose or tail the patch wraps). Grid lines
+#: follow the body's features, so the patches have straight, clean edges.
+LAMPS = (
+    ((32, 44), (1.97, 9.0), (0.50, 1.0), HEADLIGHT_ALBEDO),  # headlights, round the front corners
+    ((19, 31), (0.0, 9.0), (0.0, 0.66), GRILLE_ALBEDO),  # grille across the nose
+    ((35, 45), (-9.0, -2.02), (0.50, 1.0), TAIL_LIGHT_ALBEDO),  # tail lights, round the rear corners
+)
+
+
+def _lamps_and_grille(positions, normals, paint_faces, station, ring_index, grid) -> list:
+    """Headlights, tail lights and grille: patches of the paint shell lifted along its normal."""
+    from server.render.meshgen import profiles as pf
+
+    ring = grid.positions.shape[1]
+    n_half = ring // 2 + 1
+    # The left half's quad j mirrors the right half's quad ring - 1 - j.
+    half = np.where(ring_index < n_half - 1, ring_index, ring - 1 - ring_index)
+    z = grid.stations_z
+    z_station = 0.5 * (z[station] + z[station + 1])
+    scale = pf.plan_scale(z_station)
     pieces = []
-    for mask, albedo in regions:
+    for (first, end), (z_lo, z_hi), (s_lo, s_hi), albedo in LAMPS:
+        mask = (half >= first) & (half < end) & (z_station > z_lo) & (z_station < z_hi) & (scale >= s_lo) & (scale <= s_hi)
         if not mask.any():
             continue
         part = _sub_mesh("lamp", positions, normals, paint_faces[mask], np.array(albedo))

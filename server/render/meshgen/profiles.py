@@ -49,6 +49,20 @@ _SHOULDER = [(2.300, 0.560), (2.150, 0.700), (1.800, 0.745), (0.000, 0.780), (-1
 _BOTTOM = [(2.300, 0.330), (2.200, 0.250), (1.950, 0.200), (1.000, 0.170), (-1.000, 0.170), (-1.850, 0.200),
            (-2.200, 0.270), (-2.300, 0.340)]
 
+#: Height lost by the very tip's section (fraction): rounds the bumper's top and bottom edges.
+END_HEIGHT_SHRINK = 0.25
+
+# Nose and tail rake: over the last 0.45 m the section leans back above the bumper line, so the
+# hood's leading edge sits NOSE_RAKE_M behind the bumper face (the trunk lid TAIL_RAKE_M inside
+# the rear bumper) and the lower lip tucks under. dz/dz' stays > 0.3: no fold.
+NOSE_RAKE_FROM_Z = 1.85
+NOSE_RAKE_M = 0.20
+TAIL_RAKE_M = 0.07
+LIP_TUCK_M = 0.05
+BUMPER_TOP_Y = 0.45
+HOOD_EDGE_Y = 0.78
+BUMPER_LIP_Y = 0.40
+
 # Cabin: where there is glass (metres, z).
 WINDSHIELD_Z = (0.770, 0.060)  # base (cowl) and header of the windshield glass
 REAR_WINDOW_Z = (-1.000, -1.580)  # rear header and base of the rear window glass
@@ -110,17 +124,21 @@ def smooth_max(a: np.ndarray, b: np.ndarray, k: float = 0.02) -> np.ndarray:
 
 
 def stations(count: int) -> np.ndarray:
-    """Station z positions, rear to front, at equal steps of a density that follows the shape.
+    """Station z positions, rear to front, at equal steps of arc length along the plan outline.
 
-    The density is the arc length of the plan outline (x = W * plan_scale(z)), so the rounded
-    nose and tail get as many stations per metre of surface as the flanks, plus extra stations
-    at the arch edges (the opening's near-vertical sides).
+    The outline |2z/L|^p + |x/W|^p = 1 is walked by its angle parameter (z = L/2 sgn(cos t)
+    |cos t|^(2/p), x = W |sin t|^(2/p)), which stays well-behaved at the tips where dx/dz is
+    infinite; so the rounded nose and tail get as many stations per metre of surface as the
+    flanks. Extra density at the arch edges (the opening's near-vertical sides).
     """
-    fine = np.linspace(-LENGTH_M / 2, LENGTH_M / 2, 40_001)
-    outline = HALF_WIDTH_M * plan_scale(fine)
-    slope = np.gradient(outline, fine)
-    density = np.sqrt(1.0 + np.minimum(slope**2, 1e4))  # cap: the slope is infinite at the very tip
+    t = np.linspace(np.pi, 0.0, 100_001)  # rear tip (z = -L/2) to front tip
+    e = 2.0 / PLAN_EXPONENT
+    z = 0.5 * LENGTH_M * np.sign(np.cos(t)) * np.abs(np.cos(t)) ** e
+    x = HALF_WIDTH_M * np.abs(np.sin(t)) ** e
+    step = np.hypot(np.diff(z), np.diff(x))
+    z_mid = 0.5 * (z[1:] + z[:-1])
+    density = np.ones_like(z_mid)
     for zc in (FRONT_AXLE_Z, REAR_AXLE_Z):
-        density += 1.5 * np.exp(-(((np.abs(fine - zc) - ARCH_RADIUS_M) / 0.05) ** 2))
-    cumulative = np.concatenate([[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(fine))])
-    return np.interp(np.linspace(0.0, cumulative[-1], count), cumulative, fine)
+        density += 1.5 * np.exp(-(((np.abs(z_mid - zc) - ARCH_RADIUS_M) / 0.05) ** 2))
+    cumulative = np.concatenate([[0.0], np.cumsum(density * step)])
+    return np.interp(np.linspace(0.0, cumulative[-1], count), cumulative, z)
