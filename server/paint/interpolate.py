@@ -289,8 +289,14 @@ def _merge(raw: _Raw, key: Callable) -> tuple[Samples, list[Conflict]]:
 def _wendland(r: np.ndarray) -> np.ndarray:
     # Wendland 1995, "Piecewise polynomial, positive definite and compactly supported radial
     # functions of minimal degree": phi_{3,1}(r) = (1 - r)_+^4 (4 r + 1), C2, PD in R^d, d <= 3.
-    t = np.clip(1.0 - r, 0.0, None)
-    return t**4 * (4.0 * r + 1.0)
+    t = 1.0 - r
+    np.maximum(t, 0.0, out=t)
+    np.square(t, out=t)
+    np.square(t, out=t)
+    r4 = 4.0 * r
+    r4 += 1.0
+    t *= r4  # in place: this is the inner loop of every table build
+    return t
 
 
 class _FlopCurve:
@@ -361,7 +367,9 @@ class _Residual:
         if len(self.centres) <= MAX_DENSE_SAMPLES:
             chunk = max(1, 2_000_000 // len(self.centres))  # ~16 MB of distances a chunk
             for k in range(0, len(x), chunk):
-                flat[k : k + chunk] = _wendland(cdist(x[k : k + chunk], self.centres) / SUPPORT) @ self.weights
+                r = cdist(x[k : k + chunk], self.centres)
+                r *= 1.0 / SUPPORT
+                flat[k : k + chunk] = _wendland(r) @ self.weights
         else:
             finite = np.all(np.isfinite(x), axis=1)
             xt = cKDTree(np.where(finite[:, None], x, 0.0))
