@@ -217,7 +217,10 @@ def errors_from_validation(exc: ValidationError) -> list[tuple[str, str]]:
 
 
 def _reject_constants(token: str) -> float:
-    raise PaintValidationError([("(file)", f"{token} is not a number; JSON has no NaN or Infinity")])
+    # NaN / Infinity / -Infinity literals (not JSON, but Python's json accepts them): hand them on
+    # as floats so the field's own validator (allow_inf_nan=False) refuses them and the error
+    # names the field, as a huge exponent (1e999 -> inf) already does.
+    return float(token)
 
 
 def parse_paint(data: bytes | str | dict, source: str | None = None) -> PaintFile:
