@@ -83,6 +83,18 @@ def _lab(truth, incidence, aspecular, azimuth) -> np.ndarray:
     return colorimetry.linear_rgb_to_lab(truth.reflectance(N, V, L), colorimetry.D65_10)
 
 
+def measure_goniometric(truth, pairs, instrument: str = "goniometer (virtual)") -> GoniometricTable:
+    """The paper's table at any in-plane (incidence, reception) pairs (degrees, |reception| < 90)."""
+    inc = np.array([p[0] for p in pairs], dtype=np.float64)
+    rec = np.array([p[1] for p in pairs], dtype=np.float64)
+    Lab = _lab(truth, inc, inc - rec, 0.0)  # aspecular = i - r
+    samples = [
+        GoniometricSample(incidence=i, reception=r, L=_r(lab[0]), a=_r(lab[1]), b=_r(lab[2]))
+        for i, r, lab in zip(inc, rec, Lab)
+    ]
+    return GoniometricTable(instrument=instrument, samples=samples)
+
+
 def measure(truth, geometry_set: GeometrySetName | str = GONIOMETER) -> GoniometricTable | MultiAngleSet:
     """Measure ``truth`` (a :class:`server.paint.truth.TruthBRDF`) at a named geometry set.
 
@@ -104,15 +116,7 @@ def measure(truth, geometry_set: GeometrySetName | str = GONIOMETER) -> Goniomet
         Unknown ``geometry_set`` (the message lists the valid names).
     """
     if geometry_set == GONIOMETER:
-        pairs = goniometer_geometries()
-        inc = np.array([p[0] for p in pairs])
-        rec = np.array([p[1] for p in pairs])
-        Lab = _lab(truth, inc, inc - rec, 0.0)  # aspecular = i - r
-        samples = [
-            GoniometricSample(incidence=i, reception=r, L=_r(lab[0]), a=_r(lab[1]), b=_r(lab[2]))
-            for i, r, lab in zip(inc, rec, Lab)
-        ]
-        return GoniometricTable(instrument="goniometer (virtual, Dumont-Becle et al. 2001 geometry)", samples=samples)
+        return measure_goniometric(truth, goniometer_geometries(), "goniometer (virtual, Dumont-Becle et al. 2001 geometry)")
     if geometry_set not in MULTI_ANGLE_SETS:
         raise ValueError(f"geometry_set: {geometry_set!r} is not one of {list(GEOMETRY_SETS)}")
     geoms = np.array(MULTI_ANGLE_SETS[geometry_set], dtype=np.float64)
