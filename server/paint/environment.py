@@ -381,7 +381,7 @@ def _box(x: np.ndarray, lo: float, hi: float, soft: float) -> np.ndarray:
     return _smoothstep(lo - soft, lo + soft, x) * (1.0 - _smoothstep(hi - soft, hi + soft, x))
 
 
-def _showroom(d: np.ndarray) -> np.ndarray:
+def _showroom(d: np.ndarray, px_rad: float) -> np.ndarray:
     """A car studio seen from the car's centre, 0.6 m above the floor of a 18 x 24 x 6 m room."""
     eye_y, half_x, half_z, ceiling = 0.6, 9.0, 12.0, 6.0
     dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
@@ -393,7 +393,8 @@ def _showroom(d: np.ndarray) -> np.ndarray:
     t = np.minimum(np.minimum(t_x, t_z), t_y)
     p = d * t[..., None]
     py = p[..., 1] + eye_y  # height above the floor
-    soft = 0.05  # 5 cm soft edge: ~1 px at 5 m in a 1024-wide map
+    # panel edges soft over +-1 pixel of the map (angle x distance): anti-aliased at any width
+    soft = np.maximum(px_rad, np.radians(0.3)) * t
     white = np.ones(3)
     warm = cct_to_linear_rgb(4500.0)
     out = np.zeros(d.shape)
@@ -419,7 +420,7 @@ def _showroom(d: np.ndarray) -> np.ndarray:
     return out
 
 
-def _overcast(d: np.ndarray) -> np.ndarray:
+def _overcast(d: np.ndarray, px_rad: float) -> np.ndarray:
     """CIE standard overcast sky, L = Lz (1 + 2 sin(elevation)) / 3 (Moon & Spencer 1942), Lz = 1.5."""
     el = np.arcsin(np.clip(d[..., 1], -1, 1))
     sky = 1.5 * (1.0 + 2.0 * np.sin(np.maximum(el, 0.0))) / 3.0
@@ -429,7 +430,7 @@ def _overcast(d: np.ndarray) -> np.ndarray:
     return lum[..., None] * cct_to_linear_rgb(6800.0)
 
 
-def _low_sun(d: np.ndarray) -> np.ndarray:
+def _low_sun(d: np.ndarray, px_rad: float) -> np.ndarray:
     """Clear evening sky with the sun 8 deg up at azimuth 60 deg (disk enlarged to 1.5 deg radius
     so a 1024-wide map resolves it; radiance 400 keeps its irradiance ~ 0.27 E0)."""
     el = np.arcsin(np.clip(d[..., 1], -1, 1))
@@ -445,7 +446,7 @@ def _low_sun(d: np.ndarray) -> np.ndarray:
     return mix * sky + (1 - mix) * ground
 
 
-def _night(d: np.ndarray) -> np.ndarray:
+def _night(d: np.ndarray, px_rad: float) -> np.ndarray:
     """Dark sky, a distant skyline and eight sodium street lamps (2000 K, 1 deg disks, radiance 40)."""
     el = np.arcsin(np.clip(d[..., 1], -1, 1))
     az = np.arctan2(d[..., 0], d[..., 2])
@@ -480,9 +481,8 @@ def builtin(name: str, width: int = 1024) -> Environment:
         raise ValueError(f"environment: unknown preset {name!r}; valid: {', '.join(BUILTIN_ENVIRONMENTS)}")
     if width < 8 or width > MAX_WIDTH_PX or width % 2:
         raise ValueError(f"width: must be even and in [8, {MAX_WIDTH_PX}], got {width}")
-    # supersample 2x2 and box-average: the panel edges are anti-aliased like a camera's pixels
-    fine = _PRESETS[name](equirect_directions(width, 2 * width))
-    img = np.maximum(_downsample(fine, 2), 0.0).astype(np.float32)
+    height = width // 2
+    img = np.maximum(_PRESETS[name](equirect_directions(height, width), np.pi / height), 0.0).astype(np.float32)
     return Environment(img, name=name)
 
 

@@ -313,14 +313,3 @@ def gloss_to_scale(gloss_20_gu: float) -> float:
     if not np.isfinite(g) or g < 0.0:
         raise ValueError(f"gloss_20_gu: must be a non-negative number of gloss units, got {g}")
     return g / REFERENCE_GLOSS_GU
-
-
-def fresnel_dielectric(cos_theta: np.ndarray, ior: float) -> np.ndarray:
-    """Unpolarised Fresnel reflectance of a dielectric (air -> ior), exact (Born & Wolf 1999)."""
-    # NaN (a broken normal) reads as normal incidence: the smallest, always bounded value
-    c = np.clip(np.nan_to_num(np.asarray(cos_theta, dtype=np.float64), nan=1.0), 0.0, 1.0)
-    s2 = 1.0 - c * c
-    ct = np.sqrt(np.maximum(1.0 - s2 / (ior * ior), 0.0))
-    rs = (c - ior * ct) / (c + ior * ct)
-    rp = (ior * c - ct) / (ior * c + ct)
-    return 0.5 * (rs * rs + rp * rp)

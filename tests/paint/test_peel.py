@@ -119,17 +119,6 @@ def test_gloss_mapping():
             peel.gloss_to_scale(bad)
 
 
-def test_fresnel_limits():
-    ior = 1.5
-    assert peel.fresnel_dielectric(1.0, ior) == pytest.approx(((ior - 1) / (ior + 1)) ** 2)
-    assert peel.fresnel_dielectric(0.0, ior) == pytest.approx(1.0)
-    c = np.linspace(0, 1, 50)
-    F = peel.fresnel_dielectric(c, ior)
-    assert np.all(np.isfinite(F)) and np.all((F >= 0) & (F <= 1))
-    bad = peel.fresnel_dielectric(np.array([np.nan, -np.inf, np.inf]), ior)
-    assert np.all(np.isfinite(bad)) and np.all((bad >= 0) & (bad <= 1))
-
-
 def test_bad_sizes():
     with pytest.raises(ValueError, match="size"):
         peel.build_peel(_coat(Wc=10), size=100)
