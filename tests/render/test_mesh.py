@@ -112,6 +112,17 @@ def test_car_paint_is_on_the_body_not_the_glass_tyres_or_trim(car):
     assert np.all((car.base_colour >= 0) & (car.base_colour <= 1))
 
 
+def test_car_trim_keeps_its_linear_albedo(car):
+    from server.render.meshgen import car as car_mod
+    from server.render.meshgen import wheels
+
+    first, end = car.parts["trim"]
+    albedo = car.base_colour[np.unique(car.indices[first:end])]
+    # glTF COLOR_0 is linear: the values written come back to 8-bit precision (not sRGB-decoded).
+    for expected in (wheels.RIM_SPOKE_ALBEDO, car_mod.HEADLIGHT_ALBEDO, car_mod.TAIL_LIGHT_ALBEDO):
+        assert np.abs(albedo - np.asarray(expected)).max(axis=1).min() <= 0.5 / 255 + 1e-6
+
+
 def test_car_file_is_what_the_generator_makes():
     from server.render.meshgen.car import build_car
 
@@ -197,6 +208,12 @@ def test_toycar_body_is_marked_by_its_clearcoat(toycar):
     assert lowest.any() and (toycar.painted[lowest] < 0.5).all()
 
 
+def test_toycar_glass_is_dark(toycar):
+    first, end = toycar.parts["Glass"]
+    glass = toycar.base_colour[np.unique(toycar.indices[first:end])]
+    assert glass.max() < 0.05  # KHR_materials_transmission drawn opaque: dark glass, not its green tint
+
+
 # ------------------------------------------------------------------------- files, round trips
 
 
@@ -220,6 +237,16 @@ def test_round_trip_keeps_shape_and_frames_it(tmp_path, suffix):
     radial = loaded.positions - 0.5 * (lo + hi)
     assert np.all(np.einsum("vk,vk->v", loaded.normals, radial) > 0)  # outward
     assert signed_volume(loaded.positions, loaded.indices) > 0
+
+
+def test_ply_vertex_colours_are_srgb_decoded(tmp_path):
+    ball = _sphere_in_metres()
+    colours = np.tile([128, 128, 128, 255], (len(ball.vertices), 1)).astype(np.uint8)
+    path = tmp_path / "grey.ply"
+    trimesh.Trimesh(ball.vertices, ball.faces, vertex_colors=colours, process=False).export(path)
+    loaded = load_mesh(path)
+    # IEC 61966-2-1: 128/255 encodes linear 0.2158.
+    assert np.allclose(loaded.base_colour, 0.2158, atol=1e-3)
 
 
 def test_stl_box_keeps_hard_edges(tmp_path):

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from server.render.mesh import Mesh, MeshError, make_mesh
-from server.render.meshgen.paint_region import choose_painted, part_albedo
+from server.render.meshgen.paint_region import choose_painted, part_albedo, transmissive_materials
 from server.render.meshgen.part import Part
 from server.render.meshgen.repair import clean_part
 
@@ -81,7 +81,8 @@ def load_mesh_file(path: Path, paint_part: str | None = None) -> Mesh:
 
     painted, how = choose_painted(parts, path, paint_part)
     log.info("%s: paint on %s", path, how)
-    albedo = [part_albedo(p) for p in parts]
+    glass = transmissive_materials(path)
+    albedo = [part_albedo(p, transmissive=p.material_name in glass) for p in parts]
 
     positions = np.concatenate([p.positions for p in parts])
     normals = np.concatenate([p.normals for p in parts])

@@ -78,10 +78,16 @@ def _match(parts: list[Part], name: str, substring: bool | None = None) -> set[i
     return {i for i, p in enumerate(parts) if any(key in n.lower() for n in p.names())}
 
 
-def part_albedo(part: Part) -> np.ndarray:
+def part_albedo(part: Part, transmissive: bool = False) -> np.ndarray:
     """(V, 3) linear-RGB albedo of a part's vertices: material factor x texture, else vertex
-    colours, else a default by name."""
+    colours, else a default by name.
+
+    A transmissive (glass) material gets the dark-glass albedo: the renderer draws it opaque,
+    and a car window seen from outside shows a dark cabin, not its tint colour.
+    """
     n = len(part.positions)
+    if transmissive:
+        return np.broadcast_to(np.asarray(DEFAULT_ALBEDO["glass"], np.float64), (n, 3)).copy()
     material = part.material
     factor = getattr(material, "baseColorFactor", None)
     texture = getattr(material, "baseColorTexture", None)
@@ -95,7 +101,10 @@ def part_albedo(part: Part) -> np.ndarray:
         texel = _srgb_to_linear(sample_texture(texture, part.uvs)[:, :3])
         albedo = texel if albedo is None else albedo * texel
     if albedo is None and part.vertex_colours is not None:
-        albedo = _srgb_to_linear(np.asarray(part.vertex_colours, np.float64) / 255.0)
+        colours = np.asarray(part.vertex_colours, np.float64) / 255.0
+        # glTF 2.0 (sec. 3.7.2.1) stores COLOR_0 as linear RGB; PLY / OBJ colours are sRGB by custom.
+        linear = part.source.suffix.lower() in (".gltf", ".glb")
+        albedo = colours if linear else _srgb_to_linear(colours)
     if albedo is None:
         lowered = " ".join(part.names()).lower()
         colour = next((c for key, c in DEFAULT_ALBEDO.items() if key in lowered), FALLBACK_ALBEDO)
@@ -122,6 +131,17 @@ def sample_texture(image, uvs: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------ glTF clearcoat
+
+
+def transmissive_materials(source: Path) -> set[str]:
+    """Names of a glTF file's materials with KHR_materials_transmission (glass); empty otherwise."""
+    if source.suffix.lower() not in (".gltf", ".glb"):
+        return set()
+    document, _ = _gltf_document(source)
+    return {
+        m["name"] for m in document.get("materials", [])
+        if m.get("name") and "KHR_materials_transmission" in m.get("extensions", {})
+    }
 
 
 def _clearcoat(parts: list[Part], source: Path) -> list[np.ndarray | None]:

@@ -143,9 +143,17 @@ def _shade_without_normals(part: Part, repairs: list[str], label: str) -> Part:
         f"{label}: the file has no normals; welded by position and computed smooth normals "
         f"(edges over {CREASE_ANGLE_DEG:g} deg kept hard)"
     )
+    # Carry UVs and colours over from the nearest input vertex (welding merged equal positions).
+    from scipy.spatial import cKDTree
+
+    _, source = cKDTree(part.positions).query(positions)
+
+    def carry(a):
+        return None if a is None else a[source]
+
     return replace(
-        part, positions=positions, faces=faces, normals=vertex_normals(positions, faces), uvs=None,
-        vertex_colours=None,
+        part, positions=positions, faces=faces, normals=vertex_normals(positions, faces), uvs=carry(part.uvs),
+        vertex_colours=carry(part.vertex_colours),
     )
 
 
