@@ -36,7 +36,7 @@ from . import peel as peel_mod
 from .schema import PaintFile, dump_paint
 
 #: Bumped when any builder's output changes: part of every cache key.
-BAKE_VERSION = 1
+BAKE_VERSION = 2
 #: Bakes kept in memory. A bake is ~2-6 MB (a 256 table, flakes, peel); 32 covers the built-in
 #: catalog and a comparison session's user paints.
 LRU_SIZE = 32
@@ -124,8 +124,11 @@ def _build(paint: PaintFile, parametrisation: str, resolution: int | None, flake
     from .table import DEFAULT_RESOLUTION, build_colour_table
 
     table = build_colour_table(paint, parametrisation, resolution or DEFAULT_RESOLUTION)
-    flakes = flakes_mod.build_flakes(paint, size=flake_size) if paint.flakes is not None and paint.flakes.sparkle > 0 else None
-    peel = peel_mod.build_peel(paint, size=peel_size)
+    # a seed per paint id: two paints side by side never show the same flake or peel pattern
+    seed = int.from_bytes(hashlib.sha256(paint.id.encode()).digest()[:4], "little")
+    has_flakes = paint.flakes is not None and paint.flakes.sparkle > 0
+    flakes = flakes_mod.build_flakes(paint, size=flake_size, seed=seed) if has_flakes else None
+    peel = peel_mod.build_peel(paint, size=peel_size, seed=seed)
     c = paint.clearcoat
     coat = CoatParams(c.ior, peel_mod.gloss_to_scale(c.gloss_20_gu), peel_mod.doi_to_blur_rad(c.doi))
     return PaintTextures(paint.id, key, table, flakes, peel, coat, _features(flakes, peel, coat))

@@ -39,6 +39,7 @@ mean of every channel is restored exactly, so each level carries the same energy
 from __future__ import annotations
 
 import functools
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -285,6 +286,7 @@ class Environment:
         self.equirect = img
         self.name = name
         self._blurred_cache: dict[float, np.ndarray] = {}
+        self._lock = threading.Lock()
 
     # ---- constructors
     @classmethod
@@ -304,14 +306,15 @@ class Environment:
     # ---- lookups
     def blurred(self, blur_rad: float) -> np.ndarray:
         """The equirect map blurred by a lobe of ``blur_rad`` (cached per value, up to 8)."""
-        key = round(float(blur_rad), 9)
+        key = round(float(np.nan_to_num(blur_rad, nan=0.0, posinf=np.pi)), 9)
         if key <= 0.0:
             return self.equirect
-        if key not in self._blurred_cache:
-            if len(self._blurred_cache) >= 8:
-                self._blurred_cache.pop(next(iter(self._blurred_cache)))
-            self._blurred_cache[key] = blur_equirect(self.equirect, key).astype(np.float32)
-        return self._blurred_cache[key]
+        with self._lock:  # the GL thread and request threads share environments
+            if key not in self._blurred_cache:
+                if len(self._blurred_cache) >= 8:
+                    self._blurred_cache.pop(next(iter(self._blurred_cache)))
+                self._blurred_cache[key] = blur_equirect(self.equirect, key).astype(np.float32)
+            return self._blurred_cache[key]
 
     def radiance(self, directions: np.ndarray, blur_rad: float = 0.0) -> np.ndarray:
         """Radiance arriving from ``directions`` (..., 3), scene-linear float64 (..., 3).
@@ -319,8 +322,8 @@ class Environment:
         Bilinear lookup of the map convolved with exactly ``blur_rad`` (Gaussian lobe std dev,
         radians; 0 = the map itself): the reference evaluator's environment term.
         """
-        img = self.blurred(blur_rad)
-        return _bilinear_equirect(img.astype(np.float64), equirect_uv(directions))
+        img = self.blurred(blur_rad)  # float32 texels, float64 weights: a float64 result
+        return _bilinear_equirect(img, equirect_uv(directions)).astype(np.float64)
 
     def cube_map(self, size: int = 256, blur_rad: float = 0.0, supersample: int | None = None) -> np.ndarray:
         """GL cube map (6, size, size, 3) float32 (face order and orientation: module docstring).

@@ -407,4 +407,6 @@ def flake_factor(
         g_sum += w * glint(n, h_node, textures.lobe_rad, textures.g_floor)
         G_sum += w * textures.correction[k, j0 + dj, i0 + di]
     a = (lod_weight(lod, textures.texels_per_flake) if lod_fade else 1.0) * textures.mix
-    return 1.0 - a + a * c * g_sum / G_sum
+    # G~ is 0 only for a level without any flake texel (c = 0 there too): F = 1, as in GLSL
+    ratio = np.divide(c * g_sum, G_sum, out=np.ones_like(G_sum), where=G_sum > 0.0)
+    return 1.0 - a + a * ratio

@@ -105,3 +105,10 @@ def test_corrupt_cache_file_is_rebuilt(tmp_path):
 def test_refuses_an_unvalidated_paint(tmp_path):
     with pytest.raises(TypeError, match="paint"):
         bake.bake_paint({"id": "x"}, cache_dir=tmp_path)
+
+
+def test_paints_get_their_own_flake_pattern(tmp_path):
+    a = bake.bake_paint(_paint("test-a"), resolution=32, cache_dir=tmp_path, flake_size=32, peel_size=32)
+    b = bake.bake_paint(_paint("test-b"), resolution=32, cache_dir=tmp_path, flake_size=32, peel_size=32)
+    assert not np.array_equal(a.flakes.levels[0], b.flakes.levels[0])
+    assert not np.array_equal(a.peel.height, b.peel.height)

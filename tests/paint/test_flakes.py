@@ -168,3 +168,10 @@ def test_planar_uv_and_frame():
     Nn = N / np.linalg.norm(N, axis=-1, keepdims=True)
     assert np.allclose(np.sum(T * Nn, -1), 0) and np.allclose(np.sum(B * Nn, -1), 0)
     assert np.allclose(np.sum(np.cross(T, B) * Nn, -1), 1.0)  # right-handed (T, B, N)
+
+
+def test_coverage_too_small_for_one_texel_is_neutral():
+    tex = fl.build_flakes(Flakes(size_um=20, coverage=1e-6, sparkle=3.0), size=16, seed=0)
+    assert tex.coverage == 0.0
+    F = fl.flake_factor(tex, _level_uv(16), 0.0, FLAT_N, GEOMETRIES[1][0], GEOMETRIES[1][1])
+    assert np.all(np.isfinite(F)) and abs(F.mean() - 1.0) < 1e-3
