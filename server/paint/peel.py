@@ -6,7 +6,8 @@ Spectral synthesis on a periodic tile of ``size`` x ``size`` texels covering ``t
 (default 256 texels over 76.8 mm: 0.3 mm a texel). Every FFT frequency f (cycles/m) whose
 wavelength 1/|f| falls in a wave-scan band gets a random phase and an amplitude ~ 1/|f|^2
 (a slope spectrum falling as 1/|f|); each band's amplitudes are then scaled so that the band's
-RMS *slope* equals the calibrated value below. Bands:
+RMS *slope* equals the calibrated value below (a band partly above the tile's Nyquist puts its
+whole slope into the wavelengths the tile holds). Bands:
 
     Wa 0.1-0.3 mm, Wb 0.3-1, Wc 1-3, Wd 3-10, We 10-30 mm      (BYK wave-scan dual)
     short wave 0.3-1.2 mm, long wave 1.2-12 mm                    (BYK wave-scan classic)
@@ -87,6 +88,11 @@ class PeelTextures:
         Band name -> RMS slope asked for (radians).
     bands_synthesised : dict
         Band name -> fraction of the band's frequencies the tile holds (0..1).
+    level_slope_rms : ndarray float64 (log2(size) + 1,)
+        RMS slope (radians) of the waves that mip level k of the normal map can no longer show
+        (wavelength below 2 texels of level k); 0 at level 0. A reflection seen through level k
+        misses a spread of directions of std dev ~ 2 x that slope, which the renderer can add to
+        the DOI blur in quadrature: blur_k = sqrt(doi_blur^2 + (2 level_slope_rms[k])^2).
     """
 
     height: np.ndarray
@@ -96,6 +102,7 @@ class PeelTextures:
     h_max: float
     bands_rms_slope: dict = field(default_factory=dict)
     bands_synthesised: dict = field(default_factory=dict)
+    level_slope_rms: np.ndarray = field(default_factory=lambda: np.zeros(1))
 
     @property
     def size(self) -> int:
@@ -107,6 +114,7 @@ class PeelTextures:
             "peel_emboss": self.emboss,
             "peel_normal": self.normal,
             "peel_scalars": np.array([self.tile_m, self.h_max], dtype=np.float64),
+            "peel_level_slope": np.asarray(self.level_slope_rms, dtype=np.float64),
         }
 
     @classmethod
@@ -118,6 +126,7 @@ class PeelTextures:
             normal=np.asarray(arrays["peel_normal"], np.float32),
             tile_m=tile_m,
             h_max=h_max,
+            level_slope_rms=np.asarray(arrays.get("peel_level_slope", np.zeros(1)), np.float64),
         )
 
 
@@ -186,6 +195,19 @@ def height_gradient(height: np.ndarray, tile_m: float) -> tuple[np.ndarray, np.n
     return np.fft.ifft2(2j * np.pi * fx * H).real, np.fft.ifft2(2j * np.pi * fy * H).real
 
 
+def level_slope_rms(height: np.ndarray, tile_m: float) -> np.ndarray:
+    """RMS slope lost at each mip level: waves shorter than 2 texels of level k (Parseval)."""
+    size = height.shape[0]
+    fx, fy = _frequencies(size, tile_m)
+    power = (2.0 * np.pi) ** 2 * (fx * fx + fy * fy) * np.abs(np.fft.fft2(height)) ** 2 / size**4
+    f_max = np.maximum(np.abs(fx), np.abs(fy))  # a box mip keeps what its own grid can carry
+    out = []
+    for k in range(int(np.log2(size)) + 1):
+        nyquist_k = (size >> k) / (2.0 * tile_m)
+        out.append(np.sqrt(power[f_max >= nyquist_k].sum()) if k > 0 else 0.0)
+    return np.asarray(out)
+
+
 def normal_map(height: np.ndarray, tile_m: float) -> np.ndarray:
     """Tangent-space unit normals normalize(-dh/dx, -dh/dy, 1), float64 (size, size, 3)."""
     gx, gy = height_gradient(height, tile_m)
@@ -228,6 +250,7 @@ def build_peel(
         h_max=h_max,
         bands_rms_slope=slopes,
         bands_synthesised=held,
+        level_slope_rms=level_slope_rms(height, tile_m),
     )
 
 
