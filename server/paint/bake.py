@@ -36,7 +36,7 @@ from . import peel as peel_mod
 from .schema import PaintFile, dump_paint
 
 #: Bumped when any builder's output changes: part of every cache key.
-BAKE_VERSION = 2
+BAKE_VERSION = 3
 #: Bakes kept in memory. A bake is ~2-6 MB (a 256 table, flakes, peel); 32 covers the built-in
 #: catalog and a comparison session's user paints.
 LRU_SIZE = 32
