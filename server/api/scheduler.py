@@ -37,6 +37,10 @@ from server.settings import Settings
 
 log = logging.getLogger(__name__)
 
+#: Longest a due still frame yields to other sessions' interactive frames (s). Half a second
+#: keeps an orbiting reviewer's latency low while the idle one still gets the quality frame soon.
+STILL_MAX_DEFER_S = 0.5
+
 
 def load_renderer_class(spec: str) -> type:
     """The class named by ``'module:Class'`` (``Settings.renderer``)."""
@@ -192,18 +196,25 @@ class GLThread:
                 log.exception("renderer.release() failed")
 
     def _next_session_frame(self, now: float) -> tuple[FrameJob | None, Session | None, float | None]:
-        """Round robin over sessions: the first after the last served that has a frame to render."""
+        """Round robin over sessions: the first after the last served that has a frame to render.
+
+        Two passes: the first serves interactive frames only (a still frame costs several
+        interactive ones and nobody is waiting on it with the mouse down), unless a still frame
+        has waited ``STILL_MAX_DEFER_S``; the second serves anything, so stills are never starved.
+        """
         due_min: float | None = None
         n = len(self._sessions)
-        for k in range(n):
-            index = (self._rr + k) % n
-            session = self._sessions[index]
-            job, due = session.next_frame(now, self.settings.still_delay_ms / 1000.0, self.settings.max_frames_in_flight)
-            if job is not None:
-                self._rr = index + 1
-                return job, session, None
-            if due is not None:
-                due_min = due if due_min is None else min(due_min, due)
+        delay_s = self.settings.still_delay_ms / 1000.0
+        for defer_s in (STILL_MAX_DEFER_S, 0.0) if n > 1 else (0.0,):
+            for k in range(n):
+                index = (self._rr + k) % n
+                session = self._sessions[index]
+                job, due = session.next_frame(now, delay_s, self.settings.max_frames_in_flight, defer_s)
+                if job is not None:
+                    self._rr = index + 1
+                    return job, session, None
+                if due is not None:
+                    due_min = due if due_min is None else min(due_min, due)
         return None, None, due_min
 
     def _run(self) -> None:

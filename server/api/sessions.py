@@ -173,10 +173,14 @@ class Session:
             return ("still", None) if quiet else (None, still_due)
         return None, None
 
-    def next_frame(self, now: float, still_delay_s: float, max_in_flight: int) -> tuple[FrameJob | None, float | None]:
+    def next_frame(
+        self, now: float, still_delay_s: float, max_in_flight: int, defer_still_s: float = 0.0
+    ) -> tuple[FrameJob | None, float | None]:
         """Claim the next frame to render, if any; else the time a still frame falls due.
 
         Called by the GL thread's scheduler only. Claiming counts the frame as in flight.
+        ``defer_still_s`` > 0 declines a still frame that has been due for less than that (the
+        scheduler's first pass, which serves interactive frames first).
         """
         with self.lock:
             if self.sink is None or self.sink.closed or len(self.outstanding) >= max_in_flight:
@@ -184,6 +188,8 @@ class Session:
             tier, due = self._wanted_tier(now, still_delay_s)
             if tier is None:
                 return None, due
+            if tier == "still" and defer_still_s > 0.0 and now < self.last_input + still_delay_s + defer_still_s:
+                return None, None
             self.frame_id += 1
             self.outstanding.add(self.frame_id)
             self.sent_version, self.sent_tier = self.version, tier

@@ -54,8 +54,8 @@ def test_builtin_refuses_with_reason(client):
         (b"[1, 2]", "(file)"),  # not an object
         (json.dumps(paint_json(GREY) | {"kind": "glitter"}).encode(), "kind"),
         (json.dumps(paint_json(GREY) | {"id": "Bad Id!"}).encode(), "id"),
-        (json.dumps(paint_json(GREY)).replace('"L": 60.0', '"L": NaN', 1).encode(), "(file)"),
-        (json.dumps(paint_json(GREY)).replace('"L": 60.0', '"L": Infinity', 1).encode(), "(file)"),
+        (json.dumps(paint_json(GREY)).replace('"L": 60.0', '"L": NaN', 1).encode(), "measurement.multi_angle[0].samples[3].L"),
+        (json.dumps(paint_json(GREY)).replace('"L": 60.0', '"L": Infinity', 1).encode(), "measurement.multi_angle[0].samples[3].L"),
         (json.dumps(paint_json(GREY)).replace('"L": 60.0', '"L": 1e999', 1).encode(), "measurement.multi_angle[0].samples[3].L"),
     ],
 )

@@ -110,3 +110,19 @@ def test_session_limit_and_idle_expiry():
     expired = m.expire(now=a.last_active + 60.0)
     assert [s.id for s in expired] != [a.id] and len(expired) == 1  # the streaming one stays
     assert m.get(a.id) is a
+
+
+def test_still_yields_to_interactive_until_it_has_waited():
+    s = streaming_session()
+    s.apply({"exposure_ev": 1.0})
+    t = s.last_input
+    s.ack(s.next_frame(t, DELAY_S, 2)[0].frame_id)  # the interactive answer to the change
+    # a still that just fell due steps aside in the first pass (other sessions' drags go first)...
+    assert s.next_frame(t + DELAY_S + 0.1, DELAY_S, 2, defer_still_s=0.5)[0] is None
+    # ...the second pass serves it...
+    assert s.next_frame(t + DELAY_S + 0.1, DELAY_S, 2, defer_still_s=0.0)[0].tier == "still"
+    s.apply({"exposure_ev": 2.0})
+    t = s.last_input
+    s.ack(s.next_frame(t, DELAY_S, 2)[0].frame_id)
+    # ...and one that has waited long enough is served even in the first pass
+    assert s.next_frame(t + DELAY_S + 0.6, DELAY_S, 2, defer_still_s=0.5)[0].tier == "still"
