@@ -54,17 +54,18 @@ def _find(ident: str, directory: Path | None) -> PaintFile | None:
 # --- textures ------------------------------------------------------------------------------
 
 
-def paint_textures(paint: PaintFile) -> dict[str, np.ndarray]:
+def paint_textures(paint: PaintFile, parametrisation: str = "hd", resolution: int | None = None) -> dict[str, np.ndarray]:
     """Every texture of a paint by name: server.paint.bake when present, else the builders."""
+    from server.paint.table import DEFAULT_RESOLUTION, build_colour_table
+
     try:
         from server.paint.bake import bake_paint
     except ImportError:
         pass
     else:
-        return dict(bake_paint(paint).arrays())
-    from server.paint.table import build_colour_table
-
-    out = {"colour_table_hd": build_colour_table(paint, "hd").data}
+        return dict(bake_paint(paint, parametrisation, resolution).arrays())
+    table = build_colour_table(paint, parametrisation, resolution or DEFAULT_RESOLUTION)
+    out = {f"colour_table_{parametrisation}": table.data}
     try:
         from server.paint.flakes import build_flakes
     except ImportError:
@@ -187,9 +188,14 @@ def _cmd_bake(args) -> int:
     if paint is None:
         print(f"error: id: no paint {args.id!r} in {args.dir or _builtin_dir()}", file=sys.stderr)
         return 2
+    try:
+        textures = paint_textures(paint, args.parametrisation, args.resolution)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for name, array in paint_textures(paint).items():
+    for name, array in textures.items():
         array = np.asarray(array)
         written = []
         if array.dtype.kind == "f":
@@ -242,6 +248,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("id", help="paint id, or a path to a paint .json file")
     p.add_argument("--out", required=True, help="directory to write to")
     p.add_argument("--dir", type=Path, help="catalog directory (default: the built-in paints)")
+    p.add_argument("--parametrisation", default="hd", help="colour-table coordinates: hd (default) or ta")
+    p.add_argument("--resolution", type=int, help="colour-table size N, 32..1024 (default 256)")
     p.set_defaults(handler=_cmd_bake)
 
     p = sub.add_parser("import", help="multi-angle instrument CSV -> paints/<id>.json (format: docs/paint-format.md)")

@@ -39,6 +39,9 @@ from server.paint.interpolate import Conflict, MeasurementModel, Samples, ThetaA
 from server.paint.schema import PaintFile
 
 DEFAULT_RESOLUTION = 256
+#: Bumped whenever the interpolation (interpolate.py) or the table layout changes what a table
+#: holds for the same paint, so content-hash caches (bake.py) can include it in their key.
+TABLE_VERSION = 1
 MIN_RESOLUTION, MAX_RESOLUTION = 32, 1024
 #: Rows of the table evaluated at once: bounds a 1024^2 build to ~64k points a chunk.
 _ROWS_PER_CHUNK_POINTS = 65_536

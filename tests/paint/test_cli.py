@@ -13,6 +13,11 @@ from server.paint.schema import dump_paint, load_paint
 from tests.paint.conftest import CATALOG_FILES, DATA
 
 
+@pytest.fixture(autouse=True)
+def _private_bake_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("CLEARCOAT_CACHE_DIR", str(tmp_path / "cache"))
+
+
 @pytest.fixture
 def catalog(tmp_path, synthetic):
     directory = tmp_path / "paints"
@@ -74,6 +79,11 @@ def test_bake_writes_png_and_npy(catalog, tmp_path, capsys):
     image = np.asarray(Image.open(out / f"{table}.png"))
     assert image.shape[:2] == data.shape[:2] and image.dtype == np.uint8
     assert image.std() > 1.0  # a metallic's flop shows in the picture
+    ta = tmp_path / "baked-ta"
+    assert main(["paint", "bake", "syn-silver-mat12", "--dir", str(catalog), "--out", str(ta), "--parametrisation", "ta", "--resolution", "64"]) == 0
+    assert np.load(ta / "colour_table_ta.npy").shape == (64, 64, 3)
+    assert main(["paint", "bake", "syn-silver-mat12", "--dir", str(catalog), "--out", str(ta), "--resolution", "2000"]) == 1
+    assert "resolution: 2000 is outside 32..1024" in capsys.readouterr().err
 
 
 def test_import(tmp_path, capsys):
