@@ -207,7 +207,26 @@ def resolve_mesh(name_or_path: str | Path) -> Mesh:
 
 
 def load_mesh(path: str | Path, paint_part: str | None = None) -> Mesh:
-    """Load an OBJ, PLY, STL, glTF or GLB file into the world frame (see ``server.render.meshgen.load``)."""
+    """Load an OBJ, PLY, STL, glTF or GLB file into the world frame, repaired and framed.
+
+    Rules (limits, repair, paint choice, framing) are in ``server.render.meshgen.load`` and
+    ``docs/meshes.md``; what was changed is listed in ``Mesh.repairs``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The mesh file (a .gltf with its buffers and images beside it).
+    paint_part : str, optional
+        Node, geometry or material name of the painted part (exact, else case-insensitive
+        substring). Default: 'paint' / 'body' / 'carpaint', then a glTF clearcoat, then the
+        largest part.
+
+    Raises
+    ------
+    MeshError
+        The message names the file and the reason (missing, unsupported, empty, too large, too
+        many triangles, unreadable, no triangles, all positions NaN, ``paint_part`` unmatched).
+    """
     from server.render.meshgen.load import load_mesh_file
 
     return load_mesh_file(Path(path), paint_part=paint_part)

@@ -408,3 +408,19 @@ def test_degenerate_and_nan_triangles_are_dropped_and_reported(tmp_path):
     text = " | ".join(loaded.repairs)
     assert "dropped 1 triangles with NaN" in text and "dropped 1 degenerate" in text
     assert np.all(np.isfinite(loaded.positions)) and np.all(np.isfinite(np.concatenate(loaded.bounds)))
+
+
+def test_zero_scale_node_drops_what_collapsed(tmp_path):
+    scene = trimesh.Scene()
+    flat = np.diag([1.0, 0.0, 1.0, 1.0])  # scale y by 0: every triangle of a box side collapses
+    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    box.vertex_normals  # noqa: B018 - compute normals so the GLB carries them
+    scene.add_geometry(box, geom_name="paint", node_name="paint", transform=flat)
+    path = tmp_path / "flat.glb"
+    path.write_bytes(trimesh.exchange.gltf.export_glb(scene, include_normals=True))
+    loaded = load_mesh(path)
+    # The four side faces collapse and are dropped; top and bottom stay (both now at y = 0).
+    assert loaded.triangle_count() == 4
+    assert any("dropped 8 degenerate" in r for r in loaded.repairs)
+    assert np.all(np.isfinite(loaded.normals))
+    assert np.allclose(np.abs(loaded.normals[:, 1]), 1.0, atol=1e-6)

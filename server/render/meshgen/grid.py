@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from server.render.meshgen.repair import triangle_areas, vertex_normals
+from server.render.meshgen.repair import signed_volume, triangle_areas, vertex_normals
 
 #: Vertices closer than this are one vertex (0.1 mm: far below any feature of a car, far above
 #: the float error of the loft, so the collapsed nose and tail rings weld whole).
@@ -47,12 +47,6 @@ def weld(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarr
     used[faces.ravel()] = True
     remap = np.cumsum(used) - 1
     return positions[used], remap[faces], kept, first[used]
-
-
-def signed_volume(positions: np.ndarray, faces: np.ndarray) -> float:
-    """Signed volume (divergence theorem); positive when the winding is CCW seen from outside."""
-    p0, p1, p2 = positions[faces[:, 0]], positions[faces[:, 1]], positions[faces[:, 2]]
-    return float(np.einsum("ij,ij->i", p0, np.cross(p1, p2)).sum() / 6.0)
 
 
 def orient_closed(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:

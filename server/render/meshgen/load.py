@@ -156,9 +156,12 @@ def _scene_parts(scene, path: Path) -> list[Part]:
         positions = vertices @ transform[:3, :3].T + transform[:3, 3]
         normals = _file_normals(geometry)
         if normals is not None:
-            # Normals transform by the inverse transpose; renormalised later in repair.
-            with np.errstate(all="ignore"):
-                normals = normals @ np.linalg.inv(transform[:3, :3])
+            if abs(np.linalg.det(transform[:3, :3])) > 1e-300:
+                # Normals transform by the inverse transpose; renormalised later in repair.
+                with np.errstate(all="ignore"):
+                    normals = normals @ np.linalg.inv(transform[:3, :3])
+            else:  # a zero scale flattens the part: its triangles are dropped as degenerate
+                normals = None
         if np.linalg.det(transform[:3, :3]) < 0:  # a mirroring node turns the winding over
             faces = np.asarray(geometry.faces, dtype=np.int64)[:, ::-1]
         else:

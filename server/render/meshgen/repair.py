@@ -58,6 +58,12 @@ def triangle_areas(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm(_face_cross(positions, faces), axis=1)
 
 
+def signed_volume(positions: np.ndarray, faces: np.ndarray) -> float:
+    """Signed enclosed volume (divergence theorem); > 0 when a closed surface is wound CCW from outside."""
+    p0, p1, p2 = positions[faces[:, 0]], positions[faces[:, 1]], positions[faces[:, 2]]
+    return float(np.einsum("ij,ij->i", p0, np.cross(p1, p2)).sum() / 6.0)
+
+
 def _face_cross(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     p0, p1, p2 = positions[faces[:, 0]], positions[faces[:, 1]], positions[faces[:, 2]]
     return np.cross(p1 - p0, p2 - p0)
@@ -164,7 +170,7 @@ def _orient_outward(part: Part, repairs: list[str], label: str) -> Part:
     welded = trimesh.Trimesh(part.positions, part.faces, process=False)
     welded.merge_vertices(merge_tex=True, merge_norm=True)
     if welded.is_watertight and welded.is_winding_consistent:
-        inward = welded.volume < 0
+        inward = signed_volume(part.positions, part.faces) < 0
         how = "negative signed volume"
     else:
         cross = _face_cross(part.positions, part.faces)
