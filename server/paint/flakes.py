@@ -4,14 +4,16 @@ Design (what the shader computes, and this module's NumPy reference mirrors line
 ========================================================================================
 
 **Particles.** A periodic square tile of ``size`` x ``size`` texels covers ``tile_m`` metres
-of surface. Flake centres are a Poisson process on the torus; a texel belongs to the flake of
+of surface. Flake centres are uniform random points on the torus (as many as the Boolean disk
+model needs for the coverage, 1 - exp(-density pi r^2)); a texel belongs to the flake of
 its nearest centre when it lies within the flake radius (a Boolean disk model seen through a
 Voronoi partition), so flakes never overlap and the area fraction equals ``paint.flakes.coverage``
 (to one texel). One flake diameter spans :data:`TEXELS_PER_FLAKE` texels, so
 ``tile_m = size * size_um * 1e-6 / TEXELS_PER_FLAKE``: the paper's "scale factor" that tunes the
 flake size is this tile size. Each flake has its own unit normal ``n_f`` in the tangent frame
 (T, B, N): its slopes are Gaussian, ``n_f = normalize(-s_x, -s_y, 1)``, ``s ~ N(0, tan(spread)^2)``
-per axis, with ``spread = paint.flakes.orientation_spread_deg``.
+per axis, with ``spread = paint.flakes.orientation_spread_deg`` (so each tilt component has std dev
+~spread; the tilt's magnitude is Rayleigh-distributed with RMS sqrt(2) spread).
 
 **Coordinates.** No UVs are needed: ``uv = P_plane / tile_m`` with ``P_plane`` the object-space
 position (metres) projected on the plane of the normal's dominant axis (see :func:`planar_uv`),

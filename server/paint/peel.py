@@ -277,6 +277,7 @@ def emboss_shading(peel: PeelTextures, uv: np.ndarray, L_t: np.ndarray, shift_te
 def bilinear_periodic(tex: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """GL_LINEAR + GL_REPEAT lookup of a (rows, cols[, C]) texture at uv (..., 2): texel centres at (i + 0.5) / n."""
     rows, cols = tex.shape[:2]
+    uv = np.nan_to_num(np.asarray(uv, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
     x = uv[..., 0] * cols - 0.5
     y = uv[..., 1] * rows - 0.5
     x0, y0 = np.floor(x), np.floor(y)
