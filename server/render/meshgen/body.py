@@ -32,7 +32,8 @@ TUMBLEHOME_DEG = 24.0
 class BodyGrid:
     """The lofted body as a (stations, ring) grid of points, and each quad's part.
 
-    positions : (S, R, 3) metres; ring index 0 is the underbody centre, R/2 - ... the roof centre.
+    positions : (S, R, 3) metres; ring index 0 is the underbody centre, R/2 the top centre
+    (roof, hood or trunk), 1..R/2-1 the right half (x > 0), R/2+1..R-1 its mirror.
     glass : (S-1, R) bool, quad between stations k, k+1 and ring points i, i+1 (mod R) is glass.
     """
 

@@ -19,6 +19,10 @@ RIM_SEGMENTS = 120  # 24 per spoke
 RIM_SPOKE_ALBEDO = (0.60, 0.60, 0.62)  # machined aluminium
 RIM_WINDOW_ALBEDO = (0.035, 0.035, 0.04)  # the dark gap between spokes (brake, wheel well)
 RIM_DEPTH_M = 0.045  # how far the face sits inboard of the tyre's outer sidewall
+#: The hub's back plate, seen through the rim windows from under the car; sits this far
+#: outboard of the tyre's inner sidewall and closes the view through the wheel.
+BACK_PLATE_INSET_M = 0.03
+BACK_PLATE_ALBEDO = (0.02, 0.02, 0.022)  # brake disc and hub in shadow
 
 
 def wheel_centres() -> list[tuple[float, float, float, float]]:
@@ -77,4 +81,26 @@ def rim(centre: tuple[float, float, float, float]) -> tuple[np.ndarray, np.ndarr
     if np.mean(normals[:, 0] * side) < 0:
         faces = faces[:, ::-1].copy()
         normals = -normals
-    return welded, faces, normals, albedo[source]
+    back = _back_plate(centre)
+    offset = len(welded)
+    return (
+        np.concatenate([welded, back[0]]), np.concatenate([faces, back[1] + offset]),
+        np.concatenate([normals, back[2]]), np.concatenate([albedo[source], back[3]]),
+    )
+
+
+def _back_plate(centre: tuple[float, float, float, float]):
+    """A flat disc closing the wheel on the inboard side, facing the car's centre line."""
+    x0, y0, z0, side = centre
+    r = np.linspace(0.0, RIM_RADIUS_M, 5)
+    phi = np.linspace(0.0, 2.0 * np.pi, RIM_SEGMENTS, endpoint=False)
+    rr, pp = np.meshgrid(r, phi, indexing="ij")
+    axial = side * (-0.5 * pf.TYRE_WIDTH_M + BACK_PLATE_INSET_M)
+    positions = np.stack(np.broadcast_arrays(x0 + axial, y0 + rr * np.cos(pp), z0 + rr * np.sin(pp)), axis=-1).reshape(-1, 3)
+    positions, faces, _, _ = weld(positions, grid_faces(5, RIM_SEGMENTS, wrap_rows=False, wrap_columns=True))
+    normals = np.tile([-side, 0.0, 0.0], (len(positions), 1))
+    # Wind CCW seen from the -side direction (the car's centre line).
+    cross = np.cross(positions[faces[:, 1]] - positions[faces[:, 0]], positions[faces[:, 2]] - positions[faces[:, 0]])
+    flip = cross[:, 0] * -side < 0
+    faces[flip] = faces[flip][:, ::-1]
+    return positions, faces, normals, np.broadcast_to(BACK_PLATE_ALBEDO, positions.shape).copy()
