@@ -231,3 +231,25 @@ def test_environment_refuses_bad_arrays():
     bad[0, 0, 0] = np.nan
     with pytest.raises(ValueError, match="finite"):
         Environment(bad)
+
+
+def test_cube_face_orientation_follows_the_gl_table():
+    # OpenGL 4.5 table 8.19, read independently: face centre = its axis; on +Y, s grows with +x
+    # and t with +z; on +Z, s grows with +x and t with -y; on -X, s grows with +z
+    d = env_mod.cube_directions(4)
+    axes = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1.0]])
+    centres = d[:, 1:3, 1:3].mean(axis=(1, 2))
+    assert np.allclose(centres / np.linalg.norm(centres, axis=-1, keepdims=True), axes, atol=1e-9)
+    assert d[2, 0, 3, 0] > 0 > d[2, 0, 0, 0] and d[2, 3, 0, 2] > 0 > d[2, 0, 0, 2]  # +Y: [t, s]
+    assert d[4, 0, 3, 0] > 0 > d[4, 0, 0, 0] and d[4, 0, 0, 1] > 0 > d[4, 3, 0, 1]  # +Z
+    assert d[1, 0, 3, 2] > 0 > d[1, 0, 0, 2]  # -X
+
+
+def test_sphere_map_centre_faces_the_camera(showroom):
+    # the disk centre reflects straight back at the viewer: world direction = the camera's +Z_eye
+    a = np.radians(70)
+    M = np.array([[np.cos(a), 0, -np.sin(a)], [0, 1, 0], [np.sin(a), 0, np.cos(a)]])
+    sm = showroom.sphere_map(65, M)
+    R, inside = env_mod.sphere_map_directions(65)
+    assert np.allclose(R[32, 32], [0, 0, 1], atol=0.05) and inside[32, 32] and not inside[0, 0]
+    assert np.allclose(sm[32, 32], showroom.radiance(M.T @ R[32, 32]), rtol=1e-5)
