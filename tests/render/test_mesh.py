@@ -50,7 +50,11 @@ def test_car_has_the_papers_triangle_budget_in_paint(car):
 def test_car_is_real_size_and_on_the_ground(car):
     lo, hi = car.bounds
     length, width, height = hi[2] - lo[2], hi[0] - lo[0], hi[1] - lo[1]
-    assert 4.4 <= length <= 4.8 and 1.7 <= width <= 1.95 and 1.3 <= height <= 1.5
+    assert 4.4 <= length <= 4.8 and 1.3 <= height <= 1.5
+    assert 1.95 <= width <= 2.15  # across the door mirrors (a VW Passat: 2.08 m)
+    behind_mirrors = car.positions[car.positions[:, 2] < -0.3]
+    body_width = behind_mirrors[:, 0].max() - behind_mirrors[:, 0].min()
+    assert 1.75 <= body_width <= 1.9
     assert abs(lo[1]) < 1e-4  # tyres touch y = 0
     assert abs(lo[0] + hi[0]) < 1e-3 and abs(lo[2] + hi[2]) < 1e-3  # centred on x = z = 0
     paint = car.positions[car.painted > 0.5]

@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 
 from server.render.meshgen import body as body_mod
-from server.render.meshgen import wheels
+from server.render.meshgen import mirrors, wheels
 from server.render.meshgen.grid import grid_faces, orient_closed, smooth, weld
 
-#: 181 stations x 148 ring points: ~52,000 painted triangles, the paper's Table 1 mesh size.
-BODY_STATIONS = 181
+#: 175 stations x 160 ring points (plus the mirrors): ~52,000 painted triangles, the paper's Table 1 mesh size.
+BODY_STATIONS = 175
 #: Lights and grille sit this far proud of the paint, along the body normal (no z-fighting at
 #: 24-bit depth over a 10 m scene: resolution there is ~1e-6 m).
 TRIM_OFFSET_M = 0.003
@@ -58,8 +58,12 @@ def build_car() -> list[CarPart]:
     glass = grid.glass.ravel()[cell]
     faces = orient_closed(positions, faces)
     normals = smooth(positions, faces)  # over the whole shell, so paint and glass meet smoothly
+    shell = _sub_mesh("paint", positions, normals, faces[~glass], np.array((0.5, 0.5, 0.5)))
+    grey = np.array((0.5, 0.5, 0.5))  # unused: paint covers it
+    paint = [(shell.positions, shell.normals, shell.faces, shell.albedo)]
+    paint += [(p, n, f, np.broadcast_to(grey, p.shape)) for p, f, n in mirrors.mirrors()]
     parts = [
-        _sub_mesh("paint", positions, normals, faces[~glass], np.array((0.5, 0.5, 0.5))),
+        _join("paint", paint),
         _sub_mesh("glass", positions, normals, faces[glass], np.array(GLASS_ALBEDO)),
     ]
     tyres = [wheels.tyre(c) for c in wheels.wheel_centres()]
