@@ -56,6 +56,9 @@ class Settings(BaseSettings):
     renderer_idle_release_s: float = Field(
         60.0, ge=0.0, description="with no session open this long, the renderer and its GPU memory are released"
     )
+    renderer_process: bool = Field(
+        True, description="render in a child process (moderngl holds the GIL while it draws; see api/gl_worker.py)"
+    )
     renderer: str = Field(
         "server.render.renderer:Renderer", description="'module:Class' of the renderer the GL thread builds"
     )

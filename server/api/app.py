@@ -17,6 +17,7 @@ from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from server.api import errors
+from server.api.gl_worker import RendererProxy
 from server.api.assets import AssetRegistry
 from server.api.deps import Services
 from server.api.limits import BodyLimitMiddleware
@@ -74,10 +75,12 @@ def create_app(
     catalog = Catalog(settings.database_path, load_builtin_paints() if builtin_paints is None else builtin_paints)
     assets = AssetRegistry(catalog, settings.resolved_upload_dir())
     metrics = Metrics()
-    if make_renderer is None:
-        factory = lambda: renderer_factory(settings, catalog.paint, environments=load_environment)()  # noqa: E731
-    else:
+    if make_renderer is not None:
         factory = lambda: make_renderer(paints=catalog.paint)  # noqa: E731
+    elif settings.renderer_process:
+        factory = lambda: RendererProxy(settings.renderer, catalog.paint)  # noqa: E731
+    else:
+        factory = lambda: renderer_factory(settings, catalog.paint, environments=load_environment)()  # noqa: E731
     gl = GLThread(settings, metrics, factory, resolve=assets.resolve)
 
     def sessions_changed() -> None:

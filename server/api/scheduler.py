@@ -240,7 +240,8 @@ class GLThread:
                 if task is None:
                     idle_release = self.settings.renderer_idle_release_s
                     if self._renderer is not None and not self._sessions and now - self._last_used > idle_release:
-                        self._release_renderer()
+                        task = self._release_renderer  # outside the lock: stopping a render process takes a while
+                if task is None:
                     timeout = idle_release if self._renderer is not None else None
                     if due is not None:
                         timeout = max(0.0, due - now) if timeout is None else min(timeout, max(0.0, due - now))
@@ -249,6 +250,12 @@ class GLThread:
             task()
         self._release_renderer()
 
+    def _drop_dead_renderer(self) -> None:
+        """A renderer in a process that died is rebuilt on the next frame (``gl_worker.py``)."""
+        if self._renderer is not None and getattr(self._renderer, "dead", False):
+            log.error("the render process died; a new one starts with the next frame")
+            self._release_renderer()
+
     def _run_call(self, fn: Callable[[Any], Any], future: Future) -> None:
         if not future.set_running_or_notify_cancel():
             return
@@ -256,6 +263,7 @@ class GLThread:
             future.set_result(fn(self._renderer_now()))
         except BaseException as exc:  # handed to the caller, never kills the GL thread
             future.set_exception(exc)
+            self._drop_dead_renderer()
 
     def _interactive_state(self, renderer: Any, state: SceneState) -> SceneState:
         """Honour ``interactive_scale`` with a renderer that has its own fixed scale.
@@ -291,6 +299,7 @@ class GLThread:
             rgb, render_s = self._timed_render(self._renderer_now(), self._resolve(job.state), job.tier)
         except Exception as exc:
             log.exception("render failed for session %s", job.session_id)
+            self._drop_dead_renderer()
             session.release_frame(job.frame_id)
             job.sink.deliver(json.dumps({"type": "error", "field": "(render)", "reason": f"{type(exc).__name__}: {exc}"}))
             return

@@ -1,15 +1,12 @@
 """Fixtures of the server tests: paints, an app on a temporary database, a real uvicorn on a free port.
 
-Frames come from the real :class:`server.render.renderer.Renderer` when this build has it. Until
-the renderer lands, :class:`GLStandIn` draws real GL frames (an EGL context on the GL thread, a
-framebuffer cleared to the paint's display colour where the paint shows); it exists only here
-and is never a product path.
+Frames come from the real :class:`server.render.renderer.Renderer`, in its render process
+(``server/api/gl_worker.py``), exactly as ``python -m server serve`` runs it.
 """
 
 from __future__ import annotations
 
 import asyncio
-import importlib
 import json
 import socket
 import threading
@@ -29,21 +26,6 @@ from server.settings import Settings
 
 #: Test frames are small so that llvmpipe renders them in milliseconds.
 FRAME_W, FRAME_H = 160, 120
-
-
-def _has_real_renderer() -> bool:
-    """The renderer and the texture bake it needs are both in this build."""
-    for module in ("server.render.renderer", "server.paint.bake"):
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            if exc.name != module:
-                raise
-            return False
-    return True
-
-
-REAL_RENDERER = _has_real_renderer()
 
 
 def solid_paint(paint_id: str, lab: tuple[float, float, float], name: str | None = None, kind: str = "solid") -> PaintFile:
@@ -74,45 +56,9 @@ def paint_json(paint: PaintFile) -> dict:
     return json.loads(paint.model_dump_json(exclude_none=True))
 
 
-class GLStandIn:
-    """Real GL frames before the real renderer exists: see the module docstring."""
-
-    def __init__(self, paints, interactive_scale: float = 0.5):
-        from server.render.context import create_context
-
-        self.paints = paints
-        self.interactive_scale = interactive_scale
-        self.ctx = create_context()
-
-    def render(self, state: SceneState, quality: str = "interactive") -> np.ndarray:
-        scale = self.interactive_scale if quality == "interactive" else 1.0
-        vp = state.viewport
-        w = max(1, round(vp.width_px * vp.device_pixel_ratio * scale))
-        h = max(1, round(vp.height_px * vp.device_pixel_ratio * scale))
-        fbo = self.ctx.simple_framebuffer((w, h), components=3)
-        fbo.use()
-        fbo.clear(0.2, 0.2, 0.2)
-        # the painted area moves with the camera azimuth, so camera changes change pixels
-        x0 = int((0.25 + 0.2 * np.sin(np.radians(state.camera.azimuth_deg))) * w)
-        n = len(state.paints)
-        for i, pid in enumerate(state.paints):
-            lab = [s for s in self.paints(pid).measurement.multi_angle[0].samples if s.aspecular == 45.0][0]
-            rgb = colorimetry.display_encode(colorimetry.lab_to_linear_rgb([lab.L, lab.a, lab.b]), state.exposure_ev)
-            left = x0 + i * (w // 2) // n
-            self.ctx.scissor = (left, h // 4, max(1, (w // 2) // n), h // 2)
-            fbo.clear(*rgb)
-        self.ctx.scissor = None
-        data = fbo.read(components=3)
-        fbo.release()
-        return np.frombuffer(data, np.uint8).reshape(h, w, 3)[::-1].copy()
-
-    def release(self) -> None:
-        self.ctx.release()
-
-
 def make_renderer_for_tests():
-    """None (the app builds the real renderer) or the GL stand-in."""
-    return None if REAL_RENDERER else GLStandIn
+    """None: the app builds the real renderer (the product path)."""
+    return None
 
 
 def make_settings(tmp_path: Path, **overrides) -> Settings:
@@ -131,17 +77,18 @@ def small_state(paint_id: str = "test-red", **extra) -> dict:
     return state
 
 
-@pytest.fixture
-def settings(tmp_path: Path) -> Settings:
-    return make_settings(tmp_path)
+@pytest.fixture(scope="module")
+def settings(tmp_path_factory) -> Settings:
+    return make_settings(tmp_path_factory.mktemp("api"))
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def app(settings: Settings):
+    """One app per test module: its render process starts once (several seconds on llvmpipe)."""
     return create_app(settings, make_renderer=make_renderer_for_tests(), builtin_paints=BUILTINS)
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def client(app):
     from fastapi.testclient import TestClient
 
@@ -185,7 +132,7 @@ class LiveServer:
         self.sock.close()
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def live(app):
     with LiveServer(app) as server:
         yield server

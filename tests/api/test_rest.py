@@ -29,13 +29,14 @@ def test_health_and_metrics(client):
 
 def test_paint_crud(client):
     listing = client.get("/api/paints").json()
-    assert listing["count"] == 2 and {p["id"] for p in listing["data"]} == set(BUILTINS)
+    assert set(BUILTINS) <= {p["id"] for p in listing["data"]}
+    before = listing["count"]
     r = client.post("/api/paints", json=paint_json(GREY))
     assert r.status_code == 201 and r.json()["builtin"] is False and r.json()["paint"]["id"] == "test-grey"
     assert client.get("/api/paints", params={"q": "grey"}).json()["count"] == 1
     assert client.get("/api/paints", params={"kind": "metallic"}).json()["count"] == 0
     page = client.get("/api/paints", params={"offset": 1, "limit": 1}).json()
-    assert page["count"] == 3 and len(page["data"]) == 1
+    assert page["count"] == before + 1 and len(page["data"]) == 1
     changed = paint_json(GREY) | {"name": "Grey two"}
     assert client.put("/api/paints/test-grey", json=changed).json()["name"] == "Grey two"
     assert client.delete("/api/paints/test-grey").status_code == 204
@@ -176,3 +177,17 @@ def test_compare_validates_ids(client):
     assert fields(client.get("/api/compare", params={"paints": "test-red"})) == ["paints"]
     assert client.get("/api/compare", params={"paints": "test-red,nope"}).status_code == 404
     assert client.get("/api/compare", params={"paints": "test-red,test-red"}).status_code == 422
+
+
+def test_stream_through_testclient(client):
+    from tests.api.conftest import decode
+
+    sid = client.post("/api/sessions", json=small_state()).json()["id"]
+    with client.websocket_connect(f"/api/sessions/{sid}/stream") as ws:
+        assert ws.receive_json()["type"] == "hello"
+        header, image = decode(ws.receive_bytes())
+        assert image.shape == (FRAME_H, FRAME_W, 3)
+        client.patch(f"/api/sessions/{sid}", json={"paints": ["test-blue"]})
+        echo = ws.receive_json()
+        assert echo["type"] == "state" and echo["state"]["paints"] == ["test-blue"]
+    assert client.get("/healthz").json()["renderer"] == "loaded"

@@ -90,11 +90,13 @@ def test_client_that_never_acks_gets_at_most_two_frames(live):
 
     async def go():
         async with websockets.connect(url, compression=None) as ws:
+            first, _, _ = await next_frame(ws, timeout_s=60)  # not acknowledged
             for i in range(30):
                 await ws.send(json.dumps({"type": "state", "state": {"camera": {"azimuth_deg": 30.0 + i}}, "seq": i}))
                 await asyncio.sleep(0.01)
-            frames, _ = await drain_frames(ws, quiet_s=1.5)
-            assert 1 <= len(frames) <= 2
+            frames, _ = await drain_frames(ws, quiet_s=2.0)
+            frames = [(first, None), *frames]
+            assert len(frames) == 2  # the first, then one more for the changes, then nothing
             await ws.send(json.dumps({"type": "ack", "frame_id": frames[-1][0].frame_id}))
             await ws.send(json.dumps({"type": "state", "state": {"camera": {"azimuth_deg": 100.0}}, "seq": 30}))
             more, _ = await drain_frames(ws, quiet_s=1.5)
@@ -174,27 +176,23 @@ def test_bad_messages_get_errors_and_the_stream_goes_on(live):
     assert httpx.get(f"{live.http}/healthz").json()["status"] == "ok"
 
 
-def test_flood_is_rate_limited_and_costs_others_nothing(tmp_path):
-    from server.api.app import create_app
-    from tests.api.conftest import BUILTINS, LiveServer, make_renderer_for_tests, make_settings
+def test_flood_is_rate_limited_and_costs_others_nothing(live):
+    _, flood_url = create_session(live)
+    _, calm_url = create_session(live)
+    limit = live.server.config.app.state.services.settings.state_messages_per_s
 
-    app = create_app(make_settings(tmp_path, state_messages_per_s=50.0), make_renderer_for_tests(), BUILTINS)
-    with LiveServer(app) as live:
-        _, flood_url = create_session(live)
-        _, calm_url = create_session(live)
+    async def go():
+        async with websockets.connect(flood_url, compression=None) as flood, websockets.connect(calm_url, compression=None) as calm:
+            for i in range(int(3 * limit)):
+                await flood.send(json.dumps({"type": "state", "state": {"camera": {"azimuth_deg": float(i)}}}))
+            _, texts = await drain_frames(flood, quiet_s=0.5)
+            errors = [t for t in texts if t["type"] == "error"]
+            assert errors and "per second" in errors[0]["reason"] and len(errors) <= 3
+            header, image, _ = await next_frame(calm, timeout_s=30)  # the other session still gets its frame
+            assert image.shape == (FRAME_H, FRAME_W, 3)
 
-        async def go():
-            async with websockets.connect(flood_url, compression=None) as flood, websockets.connect(calm_url, compression=None) as calm:
-                for i in range(500):
-                    await flood.send(json.dumps({"type": "state", "state": {"camera": {"azimuth_deg": float(i)}}}))
-                _, texts = await drain_frames(flood, quiet_s=0.5)
-                errors = [t for t in texts if t["type"] == "error"]
-                assert errors and "per second" in errors[0]["reason"] and len(errors) <= 3
-                header, image, _ = await next_frame(calm, timeout_s=10)  # the other session still gets its frame
-                assert image.shape == (FRAME_H, FRAME_W, 3)
-
-        run(go())
-        assert 'clearcoat_rejected_messages_total{reason="rate"}' in httpx.get(f"{live.http}/metrics").text
+    run(go())
+    assert 'clearcoat_rejected_messages_total{reason="rate"}' in httpx.get(f"{live.http}/metrics").text
 
 
 def test_disconnect_mid_frame_leaves_server_serving(live):
@@ -232,16 +230,3 @@ def test_ten_concurrent_posts_all_land(live):
     assert codes == [201] * 10
     listing = httpx.get(f"{live.http}/api/paints", params={"q": "conc-", "limit": 50}).json()
     assert listing["count"] == 10
-
-
-def test_stream_through_testclient(client):
-    sid = client.post("/api/sessions", json=small_state()).json()["id"]
-    with client.websocket_connect(f"/api/sessions/{sid}/stream") as ws:
-        assert ws.receive_json()["type"] == "hello"
-        header, image = decode(ws.receive_bytes())
-        assert image.shape == (FRAME_H, FRAME_W, 3)
-        client.patch(f"/api/sessions/{sid}", json={"paints": ["test-blue"]})
-        echo = ws.receive_json()
-        assert echo["type"] == "state" and echo["state"]["paints"] == ["test-blue"]
-    r = client.post("/api/paints", json=paint_json(GREY))
-    assert r.status_code == 201

@@ -1,0 +1,190 @@
+"""The renderer in its own process, behind a proxy with the renderer's interface.
+
+Why a process: moderngl holds the GIL through a draw and its read-back (measured: while a still
+1280x720 frame renders on llvmpipe, a 5 ms ``sleep`` in another thread of the same process takes
+up to 770 ms). In-process, the event loop would freeze for every frame: websocket input,
+acknowledgements and sends of other sessions would all wait. In a child process the GL work
+costs the server's event loop nothing, and a crash in the driver ends the child, not the server
+(the next frame starts a new one).
+
+The scheduler thread (``server/api/scheduler.py``) still serialises everything: it calls
+:meth:`RendererProxy.render` and blocks on the pipe (no GIL held) until the frame is back.
+
+Paints travel with the first job that needs them (and again after :meth:`release_paints`, as
+when a paint was edited), so the child never reads the catalog.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from server.paint.schema import PaintFile, dump_paint, parse_paint
+from server.scene import SceneState
+
+log = logging.getLogger(__name__)
+
+#: Seconds the proxy waits for the child to build its renderer (imports, EGL context,
+#: shader compiles: a few seconds on llvmpipe) or to render one frame.
+START_TIMEOUT_S = 120.0
+FRAME_TIMEOUT_S = 120.0
+
+
+class WorkerDied(RuntimeError):
+    """The render process ended or stopped answering; the proxy cannot be used again."""
+
+
+def _worker_main(conn, renderer_spec: str) -> None:  # runs in the child process
+    from server.api.scheduler import load_renderer_class
+    from server.paint.environment import load_environment
+
+    paints: dict[str, PaintFile] = {}
+
+    def lookup(paint_id: str) -> PaintFile:
+        try:
+            return paints[paint_id]
+        except KeyError:
+            raise KeyError(f"paint {paint_id!r} was not sent to the render process") from None
+
+    try:
+        renderer = load_renderer_class(renderer_spec)(paints=lookup, environments=load_environment)
+        native_scale = getattr(renderer, "INTERACTIVE_SCALE", None) or getattr(
+            sys.modules.get(type(renderer).__module__), "INTERACTIVE_SCALE", None
+        )
+        conn.send(("ready", native_scale))
+    except Exception as exc:
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        return
+    while True:
+        try:
+            op, payload = conn.recv()
+        except EOFError:
+            break
+        try:
+            if op == "render":
+                state_json, quality, new_paints = payload
+                if new_paints:
+                    renderer.release_paints(list(new_paints))
+                    paints.update({pid: parse_paint(text) for pid, text in new_paints.items()})
+                t0 = time.perf_counter()
+                rgb = np.ascontiguousarray(renderer.render(SceneState.model_validate_json(state_json), quality=quality))
+                conn.send(("frame", (rgb.shape, str(rgb.dtype), time.perf_counter() - t0)))
+                conn.send_bytes(memoryview(rgb).cast("B"))
+            elif op == "release_paints":
+                renderer.release_paints(payload)
+                for pid in payload or list(paints):
+                    paints.pop(pid, None)
+                conn.send(("ok", None))
+            elif op == "stop":
+                renderer.release()
+                conn.send(("ok", None))
+                break
+        except Exception as exc:  # reported to the caller; the child goes on serving
+            conn.send(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))
+
+
+class RendererProxy:
+    """``render(state, quality)`` / ``release_paints(ids)`` / ``release()`` of a renderer in a child process.
+
+    Parameters
+    ----------
+    renderer_spec : str
+        ``'module:Class'`` of the renderer the child builds (``Settings.renderer``).
+    paints : callable
+        id -> PaintFile in this process (the catalog); consulted for every job's paints.
+    """
+
+    def __init__(self, renderer_spec: str, paints: Callable[[str], PaintFile]):
+        self._paints = paints
+        self._sent: dict[str, PaintFile] = {}
+        self._lock = threading.Lock()
+        self.dead = False
+        context = mp.get_context("spawn")  # never fork a process that has threads and an event loop
+        self._conn, child = context.Pipe()
+        self._process = context.Process(target=_worker_main, args=(child, renderer_spec), name="clearcoat-gl", daemon=True)
+        self._process.start()
+        child.close()
+        kind, detail = self._receive(START_TIMEOUT_S)
+        if kind != "ready":
+            self.release()
+            raise RuntimeError(f"render process failed to start: {detail}")
+        #: the child renderer's own interactive scale (the scheduler adapts the frame size to the setting)
+        self.INTERACTIVE_SCALE = detail
+
+    @property
+    def pid(self) -> int | None:
+        return self._process.pid
+
+    def _receive(self, timeout_s: float) -> tuple[str, Any]:
+        if not self._conn.poll(timeout_s):
+            self.dead = True
+            raise WorkerDied(f"render process did not answer within {timeout_s:.0f} s")
+        try:
+            return self._conn.recv()
+        except (EOFError, OSError):
+            self.dead = True
+            raise WorkerDied(f"render process ended (exit code {self._process.exitcode})") from None
+
+    def _send(self, message: tuple) -> None:
+        if self.dead:
+            raise WorkerDied("render process is gone")
+        try:
+            self._conn.send(message)
+        except (BrokenPipeError, OSError):
+            self.dead = True
+            raise WorkerDied(f"render process ended (exit code {self._process.exitcode})") from None
+
+    def render(self, state: SceneState, quality: str = "interactive") -> np.ndarray:
+        with self._lock:
+            new_paints = {}
+            for pid in dict.fromkeys(state.paints):
+                paint = self._paints(pid)
+                if self._sent.get(pid) != paint:
+                    new_paints[pid] = dump_paint(paint)
+                    self._sent[pid] = paint
+            self._send(("render", (state.model_dump_json(), quality, new_paints)))
+            kind, detail = self._receive(FRAME_TIMEOUT_S)
+            if kind == "error":
+                for pid in new_paints:  # the child may not hold them
+                    self._sent.pop(pid, None)
+                raise RuntimeError(detail)
+            shape, dtype, _seconds = detail
+            try:
+                data = self._conn.recv_bytes()
+            except (EOFError, OSError):
+                self.dead = True
+                raise WorkerDied("render process ended while sending a frame") from None
+            return np.frombuffer(data, dtype=dtype).reshape(shape)
+
+    def release_paints(self, paint_ids: list[str] | None = None) -> None:
+        with self._lock:
+            for pid in paint_ids if paint_ids is not None else list(self._sent):
+                self._sent.pop(pid, None)
+            self._send(("release_paints", paint_ids))
+            kind, detail = self._receive(FRAME_TIMEOUT_S)
+            if kind == "error":
+                raise RuntimeError(detail)
+
+    def release(self) -> None:
+        """Stop the child (its GL context and every GPU object go with it)."""
+        with self._lock:
+            if not self.dead and self._process.is_alive():
+                try:
+                    self._conn.send(("stop", None))
+                    self._conn.poll(10.0) and self._conn.recv()
+                except (OSError, EOFError):
+                    pass
+            self.dead = True
+            self._process.join(10.0)
+            if self._process.is_alive():
+                self._process.kill()
+                self._process.join(5.0)
+            self._conn.close()
