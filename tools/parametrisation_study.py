@@ -55,9 +55,9 @@ LIGHTS = (
 )
 
 
-#: A much denser in-plane instrument than the paper's (2.5 deg steps in both angles up to 85 deg,
+#: A much denser in-plane instrument than the paper's (incidence 0..70 in 5 deg, reception 2.5 deg steps,
 #: 1 deg through the specular): how far the 2D tables get with all the in-plane data one could want.
-DENSE_INCIDENCES = np.arange(0.0, 86.0, 5.0)
+DENSE_INCIDENCES = np.arange(0.0, 71.0, 5.0)  # as the paper: beyond 70 deg a coat's specular exceeds L* 1000
 DENSE_RECEPTIONS = np.arange(-85.0, 86.0, 2.5)
 
 
@@ -234,6 +234,59 @@ def _plot(results, summary, resolutions, path: Path) -> None:
     fig.savefig(path)
 
 
+def heatmap(pid: str, size: int, path: Path, resolution: int = 256, light: Light = LIGHTS[1]) -> None:
+    """Truth, both tables and their ΔE00 maps for one paint and one light, as one PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from server.paint.table import build_colour_table
+
+    paint = load_builtin_paints()[pid]
+    gb = sphere_gbuffer(size)
+    mask = gb.mask & (gb.normal @ light.to_light() > 0.0)
+    truth_img = display(evaluate(gb, truth_for(paint), [light], view_direction=VIEW), 0.0, bits8=False)
+    fig, axes = plt.subplots(1, 5, figsize=(14.0, 3.2), dpi=100)
+    axes[0].imshow(truth_img)
+    axes[0].set_title(f"{pid}: 3D truth", fontsize=9)
+    for k, par in enumerate(PARAMETRISATIONS):
+        table = build_colour_table(paint, par, resolution)
+        img = display(evaluate(gb, TableBRDF(table.lookup, par), [light], view_direction=VIEW), 0.0, bits8=False)
+        dE = np.where(mask, colorimetry.delta_E_2000(colorimetry.display_to_lab(img), colorimetry.display_to_lab(truth_img)), np.nan)
+        axes[1 + 2 * k].imshow(img)
+        axes[1 + 2 * k].set_title(f"'{par}' table {resolution}", fontsize=9)
+        im = axes[2 + 2 * k].imshow(dE, cmap="magma", vmin=0.0, vmax=5.0)
+        axes[2 + 2 * k].set_title(f"ΔE00 '{par}': mean {np.nanmean(dE):.2f}", fontsize=9)
+    for a in axes:
+        a.set_axis_off()
+    fig.colorbar(im, ax=axes[-1], fraction=0.046, label="ΔE00 (clipped at 5)")
+    fig.suptitle(f"sphere lit from azimuth {light.azimuth_deg:g}, elevation {light.elevation_deg:g} deg; viewer on +Z", fontsize=9)
+    fig.savefig(path)
+
+
+def markdown_table(doc: dict) -> str:
+    """The per-paint table of docs/paint-model.md: ΔE00 mean / p95 against the truth."""
+    res = doc["resolutions"]
+    head = "| paint (truth) | param | " + " | ".join(str(n) for n in res) + " | no texture | dense in-plane, no texture |"
+    rule = "|---|---|" + "---|" * (len(res) + 2)
+    lines = [head, rule]
+    for pid, r in doc["paints"].items():
+        for par in PARAMETRISATIONS:
+            cells = [f"{r['tables'][par][str(n)]['mean']:.2f} / {r['tables'][par][str(n)]['p95']:.2f}" for n in res]
+            m = r["model"][par]
+            d = r["dense_model"].get(par)
+            dense = f"{d['mean']:.2f} / {d['p95']:.2f}" if d else "-"
+            lines.append(f"| {pid} ({r['truth']}) | {par} | " + " | ".join(cells) + f" | {m['mean']:.2f} / {m['p95']:.2f} | {dense} |")
+    summ = doc["summary_mean_over_paints"]
+    for par in PARAMETRISATIONS:
+        cells = [f"**{summ[par][str(n)]['mean']:.2f} / {summ[par][str(n)]['p95']:.2f}**" for n in res]
+        d = summ[par].get("dense_model")
+        dense = f"**{d['mean']:.2f} / {d['p95']:.2f}**" if d else "-"
+        lines.append(f"| **mean of {len(doc['paints'])} paints** | {par} | " + " | ".join(cells)
+                     + f" | **{summ[par]['model']['mean']:.2f} / {summ[par]['model']['p95']:.2f}** | {dense} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--all", action="store_true", help="every paint with a truth, not only the MERL-derived ones")
@@ -241,6 +294,7 @@ def main(argv=None) -> int:
     ap.add_argument("--size", type=int, default=160, help="sphere image side, pixels")
     ap.add_argument("--resolutions", type=int, nargs="*", default=list(RESOLUTIONS))
     ap.add_argument("--no-dense", action="store_true", help="skip the dense in-plane measurement rows")
+    ap.add_argument("--heatmap", default="silver-metallic", help="paint for docs/parametrisation_heatmap.png ('' for none)")
     ap.add_argument("--json", type=Path, default=REPO / "docs" / "results" / "parametrisation.json")
     ap.add_argument("--plot", type=Path, default=REPO / "docs" / "parametrisation.png")
     args = ap.parse_args(argv)
@@ -265,6 +319,8 @@ def main(argv=None) -> int:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(doc, indent=1) + "\n")
     _plot(results, summary, args.resolutions, args.plot)
+    if args.heatmap:
+        heatmap(args.heatmap, args.size, args.plot.with_name(args.plot.stem + "_heatmap.png"))
     print(f"\nmean over {len(results)} paints (ΔE00 mean / p95):")
     print("param  " + "  ".join(f"{n:>11d}" for n in args.resolutions) + "   no texture")
     for par in PARAMETRISATIONS:
@@ -278,6 +334,7 @@ def main(argv=None) -> int:
     for par in PARAMETRISATIONS:
         row = "  ".join(f"{summary[par][str(n)]['texture_only_mean']:5.3f}/{summary[par][str(n)]['texture_only_p95']:5.3f}" for n in args.resolutions)
         print(f"{par:5s}  {row}")
+    print("\n" + markdown_table(doc) + "\n")
     print(f"wrote {args.json} and {args.plot} in {doc['elapsed_s']} s")
     return 0
 
