@@ -141,7 +141,7 @@ def test_car_file_is_what_the_generator_makes():
 
 
 def test_builtins_are_cached_and_read_only(car):
-    assert builtin_mesh("car") is car
+    assert builtin_mesh("panel") is builtin_mesh("panel")
     with pytest.raises(ValueError):
         car.positions[0, 0] = 1.0
     assert car.positions.dtype == np.float32 and car.normals.dtype == np.float32
@@ -428,3 +428,68 @@ def test_zero_scale_node_drops_what_collapsed(tmp_path):
     assert any("dropped 8 degenerate" in r for r in loaded.repairs)
     assert np.all(np.isfinite(loaded.normals))
     assert np.allclose(np.abs(loaded.normals[:, 1]), 1.0, atol=1e-6)
+
+
+def _pack_glb(gltf_path, out, drop_image: str | None = None):
+    """The ToyCar as one GLB: its .bin and its images in the BIN chunk (glTF 2.0 sec. 4.4)."""
+    import json
+    import struct
+
+    document = json.loads(gltf_path.read_text())
+    blob = bytearray((gltf_path.parent / document["buffers"][0]["uri"]).read_bytes())
+    for image in document["images"]:
+        uri = image.pop("uri")
+        if drop_image and uri.endswith(drop_image):
+            image["bufferView"] = 0  # points at geometry bytes: not an image
+            image["mimeType"] = "image/png"
+            continue
+        blob += b"\0" * (-len(blob) % 4)
+        data = (gltf_path.parent / uri).read_bytes()
+        document["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data)})
+        image.update(bufferView=len(document["bufferViews"]) - 1, mimeType="image/png")
+        blob += data
+    blob += b"\0" * (-len(blob) % 4)
+    document["buffers"] = [{"byteLength": len(blob)}]
+    text = json.dumps(document).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<II", len(text), 0x4E4F534A) + text + struct.pack("<II", len(blob), 0x004E4942) + bytes(blob)
+    out.write_bytes(struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body)
+
+
+def test_glb_with_embedded_clearcoat_marks_the_same_paint(tmp_path, toycar):
+    path = tmp_path / "toycar.glb"
+    _pack_glb(shared_path("assets", "meshes", "toycar", "ToyCar.gltf"), path)
+    packed = load_mesh(path)
+    assert np.array_equal(packed.painted, toycar.painted)
+    assert np.allclose(packed.positions, toycar.positions, atol=1e-6)
+
+
+def test_unreadable_clearcoat_texture_falls_back_to_the_factor(tmp_path):
+    path = tmp_path / "toycar_broken.glb"
+    _pack_glb(shared_path("assets", "meshes", "toycar", "ToyCar.gltf"), path, drop_image="ToyCar_clearcoat.png")
+    loaded = load_mesh(path)
+    first, end = loaded.parts["ToyCar"]
+    body = np.unique(loaded.indices[first:end])
+    assert (loaded.painted[body] == 1.0).all()  # clearcoatFactor 1 everywhere on that material
+    assert any("clearcoat texture 7 cannot be read" in r and "factor 1 alone" in r for r in loaded.repairs)
+
+
+def test_missing_car_file_is_generated(tmp_path, monkeypatch, caplog):
+    target = tmp_path / "meshes" / "car.glb"
+    monkeypatch.setattr(mesh_mod, "CAR_PATH", target)
+    builtin_mesh.cache_clear()
+    try:
+        with caplog.at_level("WARNING", logger="server.render.mesh"):
+            car = builtin_mesh("car")
+        assert target.is_file()
+        assert "generating the built-in car" in caplog.text
+        assert car.painted_triangle_count() >= 50_000 and car.name == "car"
+    finally:
+        builtin_mesh.cache_clear()
+
+
+def test_resolve_mesh_takes_names_and_paths(tmp_path):
+    assert mesh_mod.resolve_mesh("sphere") is builtin_mesh("sphere")
+    path = tmp_path / "ball.stl"
+    _sphere_in_metres().export(path)
+    assert mesh_mod.resolve_mesh(str(path)).triangle_count() == 1280

@@ -79,7 +79,7 @@ def load_mesh_file(path: Path, paint_part: str | None = None) -> Mesh:
     if not parts:
         raise MeshError(path, "no triangle is left after dropping degenerate and non-finite ones")
 
-    painted, how = choose_painted(parts, path, paint_part)
+    painted, how = choose_painted(parts, path, paint_part, repairs)
     log.info("%s: paint on %s", path, how)
     glass = transmissive_materials(path)
     albedo = [part_albedo(p, transmissive=p.material_name in glass) for p in parts]

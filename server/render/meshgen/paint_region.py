@@ -41,8 +41,13 @@ DEFAULT_ALBEDO = {
 FALLBACK_ALBEDO = (0.18, 0.18, 0.18)  # photographic mid grey
 
 
-def choose_painted(parts: list[Part], source: Path, paint_part: str | None) -> tuple[list[np.ndarray], str]:
-    """Per part, a (V,) float array 1.0 painted / 0.0 not, and how the choice was made."""
+def choose_painted(
+    parts: list[Part], source: Path, paint_part: str | None, repairs: list[str] | None = None
+) -> tuple[list[np.ndarray], str]:
+    """Per part, a (V,) float array 1.0 painted / 0.0 not, and how the choice was made.
+
+    A clearcoat texture that cannot be read falls back to the clearcoat factor, noted in ``repairs``.
+    """
 
     def whole(chosen: set[int]) -> list[np.ndarray]:
         return [np.full(len(p.positions), 1.0 if i in chosen else 0.0) for i, p in enumerate(parts)]
@@ -61,7 +66,7 @@ def choose_painted(parts: list[Part], source: Path, paint_part: str | None) -> t
         chosen = _match(parts, name)
         if chosen:
             return whole(chosen), f"parts whose name contains '{name}'"
-    coats = _clearcoat(parts, source)
+    coats = _clearcoat(parts, source, repairs if repairs is not None else [])
     if any(c is not None for c in coats):
         painted = [np.zeros(len(p.positions)) if c is None else (c > CLEARCOAT_PAINTED).astype(np.float64) for p, c in zip(parts, coats)]
         return painted, "the glTF clearcoat of the materials"
@@ -144,7 +149,7 @@ def transmissive_materials(source: Path) -> set[str]:
     }
 
 
-def _clearcoat(parts: list[Part], source: Path) -> list[np.ndarray | None]:
+def _clearcoat(parts: list[Part], source: Path, repairs: list[str]) -> list[np.ndarray | None]:
     """Per part, the clearcoat amount (V,) from its glTF material, or None where it has none."""
     if source.suffix.lower() not in (".gltf", ".glb"):
         return [None] * len(parts)
@@ -165,7 +170,12 @@ def _clearcoat(parts: list[Part], source: Path) -> list[np.ndarray | None]:
         if texture_ref is None or part.uvs is None or int(texture_ref.get("texCoord", 0)) != 0:
             amounts.append(np.full(len(part.positions), factor))
             continue
-        image = _gltf_image(document, blob, source, int(texture_ref["index"]))
+        try:
+            image = _gltf_image(document, blob, source, int(texture_ref["index"]))
+        except MeshError as exc:
+            repairs.append(f"part '{part.name}': {exc.reason}; painted by the clearcoat factor {factor:g} alone")
+            amounts.append(np.full(len(part.positions), factor))
+            continue
         amounts.append(factor * sample_texture(image, part.uvs)[:, 0])  # clearcoat is the R channel
     return amounts
 
