@@ -1,4 +1,4 @@
-"""``python -m server paint list | show ID | bake ID --out DIR | import FILE``.
+"""``python -m server paint list | show ID | bake ID --out DIR | import FILE | tables [ID...]``.
 
 Handlers return an exit code: 0 done, 1 a file was refused (the message names file, field and
 reason), 2 unknown paint id.
@@ -226,6 +226,41 @@ def _cmd_import(args) -> int:
     return 0
 
 
+def _cmd_tables(args) -> int:
+    """Colour-table study: reproduction ΔE00 and build time per paint, parametrisation and N."""
+    from server.paint.table import build_colour_table
+
+    paints = _load_dir(args.dir)
+    ids = args.ids or list(paints)
+    missing = [i for i in ids if i not in paints]
+    if missing:
+        print(f"error: id: no paint {missing[0]!r} in {args.dir or _builtin_dir()}", file=sys.stderr)
+        return 2
+    resolutions = [int(r) for r in args.resolutions.split(",")]
+    rows = []
+    print(f"{'paint':<24} {'par':<4} {'N':>5} {'samples':>8} {'ΔE mean':>8} {'ΔE max':>7} {'build s':>8} {'conflicts':>9} {'texel':>6}")
+    for pid in ids:
+        for par in args.parametrisations.split(","):
+            for n in resolutions:
+                times = []
+                for _ in range(args.repeat):
+                    t0 = time.perf_counter()
+                    table = build_colour_table(paints[pid], par, n)
+                    times.append(time.perf_counter() - t0)
+                r = table.report()
+                row = {"paint": pid, "parametrisation": par, "resolution": n, "samples": int(r.delta_E.size),
+                       "delta_E_mean": r.mean, "delta_E_max": r.max, "build_s_median": float(np.median(times)),
+                       "conflicts": len(r.conflicts), "texel_conflicts": len(r.texel_conflicts)}
+                rows.append(row)
+                print(f"{pid:<24} {par:<4} {n:>5} {row['samples']:>8} {r.mean:>8.3f} {r.max:>7.3f} {row['build_s_median']:>8.2f} "
+                      f"{row['conflicts']:>9} {row['texel_conflicts']:>6}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps({"rows": rows}, indent=1))
+        print(f"wrote {args.json}")
+    return 0
+
+
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``paint`` and its subcommands on the top-level CLI."""
     parser = subparsers.add_parser("paint", help="paint catalog: list, show, bake, import")
@@ -251,6 +286,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--parametrisation", default="hd", help="colour-table coordinates: hd (default) or ta")
     p.add_argument("--resolution", type=int, help="colour-table size N, 32..1024 (default 256)")
     p.set_defaults(handler=_cmd_bake)
+
+    p = sub.add_parser("tables", help="colour-table study: reproduction ΔE00 and build time against N (a benchmark command)")
+    p.add_argument("ids", nargs="*", help="paint ids (default: every paint)")
+    p.add_argument("--dir", type=Path, help="catalog directory (default: the built-in paints)")
+    p.add_argument("--parametrisations", default="hd,ta")
+    p.add_argument("--resolutions", default="64,128,256,512")
+    p.add_argument("--repeat", type=int, default=1, help="builds per case; the median time is reported")
+    p.add_argument("--json", help="also write the rows to this JSON file")
+    p.set_defaults(handler=_cmd_tables)
 
     p = sub.add_parser("import", help="multi-angle instrument CSV -> paints/<id>.json (format: docs/paint-format.md)")
     p.add_argument("file")

@@ -18,13 +18,25 @@ hardware quantises the bilinear weights, typically to 8 bits; this uses them exa
 
 Default resolution
 ------------------
-:data:`DEFAULT_RESOLUTION` = 256. Measured on the built-in and synthetic paints (2-core CPU,
-llvmpipe machine, see ``python -m server paint show ID``): the reproduction residual at the
-measured geometries is already far inside the mean 0.3 / max 1.0 ΔE00 budget at 128 and
-drops further at 256 for goniometric tables measured in 1 degree steps through the
-specular (where L* changes by hundreds within a few degrees); 256^2 x 3 x 2 bytes = 384 KiB a
-paint and a sub-second bake. 512 (the paper's size) costs four times the memory and bake time
-for no visible change; see docs/paint-format.md for the figures.
+:data:`DEFAULT_RESOLUTION` = 256, from ``python -m server paint tables --resolutions
+32,64,128,256,512`` over the 15 built-in paints (154 merged geometries each: a virtual
+goniometer with 1 deg steps through the specular plus an MA-T12 set), 2-core CPU, llvmpipe
+machine, shared with other jobs:
+
+====  =====================  =====================  ==============  ========
+N     'hd' ΔE00 mean / max   'ta' ΔE00 mean / max   build s (med.)  KiB
+====  =====================  =====================  ==============  ========
+32    0.82 / 6.5             0.74 / 6.9             0.2             6
+64    0.23 / 1.8             0.20 / 2.6             0.2             24
+128   0.06 / 0.89            0.06 / 0.72            0.5             96
+256   0.03 / 0.45            0.03 / 0.25            1.0             384
+512   0.03 / 0.35            0.03 / 0.25            3.6             1536
+====  =====================  =====================  ==============  ========
+
+(mean: the worst paint's mean; max: the worst geometry of any paint.) 128 meets the budget
+(mean 0.3, max 1.0) with no margin at the specular; 256 halves the worst case; 512 (the
+paper's size) buys 0.1 ΔE00 for four times the memory and 3.5 times the bake. A 1024 table
+takes ~14 s for 154 samples (the residual's cost is N^2 x samples) in bounded memory.
 """
 
 from __future__ import annotations
