@@ -75,6 +75,9 @@ class Mesh:
     parts : dict of str to (int, int)
         Triangle range [first, end) of each named part (file node names; for the built-in car
         'paint', 'glass', 'tyres', 'trim'), in index order. Lets a pass draw one part alone.
+    paint_rule : str
+        How the paint region was chosen, in words ("the part named 'paint'", "the glTF
+        clearcoat of the materials", ...); "all" for the panel and sphere.
     """
 
     name: str
@@ -87,6 +90,7 @@ class Mesh:
     uvs: np.ndarray | None = None
     repairs: tuple[str, ...] = field(default_factory=tuple)
     parts: dict[str, tuple[int, int]] = field(default_factory=dict)
+    paint_rule: str = "all"
 
     def triangle_count(self) -> int:
         """Number of triangles."""
@@ -110,6 +114,7 @@ def make_mesh(
     uvs: np.ndarray | None = None,
     repairs: tuple[str, ...] = (),
     parts: dict[str, tuple[int, int]] | None = None,
+    paint_rule: str = "all",
 ) -> Mesh:
     """Build a :class:`Mesh` with the dtypes of the contract, read-only arrays and its bounds."""
     positions = np.ascontiguousarray(positions, dtype=np.float32)
@@ -131,7 +136,8 @@ def make_mesh(
     lo.setflags(write=False)
     hi.setflags(write=False)
     n_triangles = arrays["indices"].shape[0]
-    return Mesh(name=name, bounds=(lo, hi), repairs=tuple(repairs), parts=dict(parts or {name: (0, n_triangles)}), **arrays)
+    return Mesh(name=name, bounds=(lo, hi), repairs=tuple(repairs), parts=dict(parts or {name: (0, n_triangles)}),
+                paint_rule=paint_rule, **arrays)
 
 
 # ---------------------------------------------------------------------------------- built-ins

@@ -45,6 +45,7 @@ def test_car_has_the_papers_triangle_budget_in_paint(car):
     assert car.painted_triangle_count() >= 50_000
     assert car.triangle_count() > car.painted_triangle_count()  # glass, tyres, trim on top
     assert car.repairs == ()  # the generator's output needs no repair
+    assert car.paint_rule == "the part named 'paint'"
 
 
 def test_car_is_real_size_and_on_the_ground(car):
@@ -200,6 +201,7 @@ def test_toycar_is_scaled_to_a_car_and_grounded(toycar):
 
 
 def test_toycar_body_is_marked_by_its_clearcoat(toycar):
+    assert toycar.paint_rule == "the glTF clearcoat of the materials"
     _, area = face_normals(toycar.positions, toycar.indices)
     painted = toycar.painted[toycar.indices].min(axis=1) > 0.5
     fraction = area[painted].sum() / area.sum()

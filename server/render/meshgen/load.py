@@ -81,6 +81,8 @@ def load_mesh_file(path: Path, paint_part: str | None = None) -> Mesh:
 
     painted, how = choose_painted(parts, path, paint_part, repairs)
     log.info("%s: paint on %s", path, how)
+    if not any((p > 0.5).any() for p in painted):
+        repairs.append(f"no vertex is painted ({how} marks nothing); the mesh will show no paint")
     glass = transmissive_materials(path)
     albedo = [part_albedo(p, transmissive=p.material_name in glass) for p in parts]
 
@@ -103,7 +105,7 @@ def load_mesh_file(path: Path, paint_part: str | None = None) -> Mesh:
         ranges[name] = (int(end - len(part.faces)), int(end))
     return make_mesh(
         path.stem, positions, normals, faces, painted=paint, base_colour=np.concatenate(albedo), uvs=uvs,
-        repairs=tuple(repairs), parts=ranges,
+        repairs=tuple(repairs), parts=ranges, paint_rule=how,
     )
 
 
