@@ -1,0 +1,166 @@
+"""Layouts in one framebuffer, the render targets, resolve, display and readback (issue 3, item 8).
+
+A comparison is one frame: every viewport of a layout is drawn into the same scene-linear
+target, then one display pass encodes the whole frame, so the halves of a wipe can never drift
+apart in time or in tone mapping.
+
+Pixel coordinates here are GL's (origin bottom-left); :meth:`Compositor.read` returns the image
+top row first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from .passes.display import DisplayPass
+from .passes.label import LabelPass
+from .passes.shader import ProgramCache
+
+#: MSAA samples of the still tier: 4 is the most llvmpipe offers (GL_MAX_SAMPLES = 4) and the
+#: usual quality/cost point on GPUs.
+STILL_SAMPLES = 4
+#: Linear background: a dark neutral studio wall (about L* 15), so black paints stay readable.
+BACKGROUND_LINEAR = (0.02, 0.02, 0.022)
+#: Wipe divider: 2 display pixels of light grey, per devicePixelRatio.
+DIVIDER_PX = 2
+DIVIDER_COLOUR = (0.85, 0.85, 0.85, 1.0)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One draw of a layout: where (viewport), what part of it (scissor) and which paint."""
+
+    viewport: tuple[int, int, int, int]  # x, y, w, h (GL pixels)
+    scissor: tuple[int, int, int, int]
+    paint_index: int
+
+
+def layout_cells(kind: str, paints: int, width: int, height: int, divider: float = 0.5) -> list[Cell]:
+    """The cells of a layout in a ``width`` x ``height`` frame.
+
+    single: one viewport; wipe: one viewport, paint 0 left of the divider and paint 1 right of
+    it (scissored); grid: 2 side by side, or 2 x 2 (paint 0 top left, reading order).
+    """
+    full = (0, 0, width, height)
+    if kind == "single":
+        return [Cell(full, full, 0)]
+    if kind == "wipe":
+        split = int(round(min(max(divider, 0.0), 1.0) * width))
+        return [Cell(full, (0, 0, split, height), 0), Cell(full, (split, 0, width - split, height), 1)]
+    if kind == "grid":
+        if paints == 2:
+            half = width // 2
+            boxes = [(0, 0, half, height), (half, 0, width - half, height)]
+        elif paints == 4:
+            hw, hh = width // 2, height // 2
+            boxes = [(0, hh, hw, height - hh), (hw, hh, width - hw, height - hh), (0, 0, hw, hh), (hw, 0, width - hw, hh)]
+        else:
+            raise ValueError(f"layout 'grid' shows 2 or 4 paints, got {paints}")
+        return [Cell(box, box, i) for i, box in enumerate(boxes)]
+    raise ValueError(f"layout must be one of 'single', 'wipe', 'grid', got {kind!r}")
+
+
+class Targets:
+    """Render targets of one frame size and sample count: scene-linear (MSAA when asked),
+    its single-sample resolve, and the 8-bit display target."""
+
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], samples: int):
+        self.size = size
+        self.samples = samples
+        if samples > 1:
+            self._ms_colour = ctx.renderbuffer(size, 4, samples=samples, dtype="f2")
+            self._ms_depth = ctx.depth_renderbuffer(size, samples=samples)
+            self.scene = ctx.framebuffer([self._ms_colour], self._ms_depth)
+        else:
+            self._ms_colour = self._ms_depth = None
+        self.linear = ctx.texture(size, 4, dtype="f2")
+        self.linear.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self._depth = ctx.depth_renderbuffer(size)
+        self.resolved = ctx.framebuffer([self.linear], self._depth)
+        if samples <= 1:
+            self.scene = self.resolved
+        self.display_texture = ctx.texture(size, 4)
+        self.display = ctx.framebuffer([self.display_texture])
+
+    def release(self) -> None:
+        for obj in (self.scene, self.resolved, self.display, self.display_texture, self.linear, self._depth,
+                    self._ms_colour, self._ms_depth):
+            if obj is not None:
+                obj.release()
+
+
+class Compositor:
+    """Owns the targets (cached per size and sample count) and the display and label passes."""
+
+    def __init__(self, programs: ProgramCache):
+        self.ctx = programs.ctx
+        self.display_pass = DisplayPass(programs)
+        self.label_pass = LabelPass(programs)
+        self._targets: dict[tuple, Targets] = {}
+
+    def targets(self, size: tuple[int, int], samples: int) -> Targets:
+        key = (size, samples)
+        targets = self._targets.get(key)
+        if targets is None:
+            # a session resizing keeps one or two sizes alive, not every size it passed through
+            if len(self._targets) >= 4:
+                self._targets.pop(next(iter(self._targets))).release()
+            targets = self._targets[key] = Targets(self.ctx, size, samples)
+        return targets
+
+    def begin(self, targets: Targets) -> None:
+        targets.scene.use()
+        self.ctx.scissor = None
+        targets.scene.clear(*BACKGROUND_LINEAR, 0.0, depth=1.0)
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        self.ctx.depth_func = "<"
+        self.ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
+
+    def cell(self, targets: Targets, cell: Cell) -> None:
+        """Restrict drawing to one cell."""
+        targets.scene.viewport = cell.viewport
+        self.ctx.scissor = cell.scissor
+
+    def finish(self, targets: Targets, exposure_ev: float, labels: list[tuple[str, tuple]] = (),
+               dividers: list[int] = (), label_scale: float = 1.0) -> None:
+        """Resolve, display-encode, then draw dividers and labels (display-referred)."""
+        self.ctx.scissor = None
+        targets.scene.viewport = (0, 0, *targets.size)
+        if targets.samples > 1:
+            self.ctx.copy_framebuffer(targets.resolved, targets.scene)
+        targets.display.use()
+        targets.display.viewport = (0, 0, *targets.size)
+        self.display_pass.render(targets.linear, exposure_ev)
+        width, height = targets.size
+        thickness = max(1, int(round(DIVIDER_PX * label_scale)))
+        for x in dividers:
+            if 0 < x < width:
+                self.ctx.scissor = (max(0, x - thickness // 2), 0, thickness, height)
+                targets.display.clear(*DIVIDER_COLOUR)
+        self.ctx.scissor = None
+        for text, viewport in labels:
+            self.label_pass.render(text, viewport, targets.size, label_scale)
+
+    def read(self, targets: Targets) -> np.ndarray:
+        """The displayed frame, (H, W, 3) uint8, top row first."""
+        data = targets.display.read(components=3, alignment=1)
+        width, height = targets.size
+        return np.frombuffer(data, np.uint8).reshape(height, width, 3)[::-1].copy()
+
+    def read_linear(self, targets: Targets) -> np.ndarray:
+        """The scene-linear frame, (H, W, 4) float32 (alpha: 1 where geometry was drawn), top row first."""
+        if targets.samples > 1:
+            self.ctx.copy_framebuffer(targets.resolved, targets.scene)
+        data = targets.linear.read()
+        width, height = targets.size
+        return np.frombuffer(data, np.float16).reshape(height, width, 4)[::-1].astype(np.float32)
+
+    def release(self) -> None:
+        for targets in self._targets.values():
+            targets.release()
+        self._targets.clear()
+        self.display_pass.release()
+        self.label_pass.release()

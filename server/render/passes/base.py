@@ -1,0 +1,139 @@
+"""What every surface pass shares: the mesh on the GPU, per-frame uniforms, uniform setting."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from server.paint import colorimetry
+
+#: interleaved vertex layout: position (3f), normal (3f), painted (1f), base colour (3f)
+VERTEX_FORMAT = "3f 3f 1f 3f"
+VERTEX_ATTRIBUTES = ("in_position", "in_normal", "in_painted", "in_base_colour")
+MAX_LIGHTS = 64  # scene.MAX_LIGHTS, and MAX_LIGHTS in common_lights.glsl
+
+
+class MeshGPU:
+    """A :class:`server.render.mesh.Mesh` uploaded once: one interleaved VBO and an IBO; one VAO
+    per program that draws it."""
+
+    def __init__(self, ctx: moderngl.Context, mesh):
+        self.ctx = ctx
+        self.name = mesh.name
+        vertices = np.concatenate(
+            [
+                np.asarray(mesh.positions, np.float32),
+                np.asarray(mesh.normals, np.float32),
+                np.asarray(mesh.painted, np.float32).reshape(-1, 1),
+                np.asarray(mesh.base_colour, np.float32),
+            ],
+            axis=1,
+        )
+        self.vbo = ctx.buffer(np.ascontiguousarray(vertices).tobytes())
+        self.ibo = ctx.buffer(np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes())
+        lo, hi = (np.asarray(b, np.float64) for b in mesh.bounds)
+        self.centre = (lo + hi) / 2.0
+        self.radius = float(np.linalg.norm(hi - lo) / 2.0)
+        self.triangles = int(np.asarray(mesh.indices).size // 3)
+        self._vaos: dict[int, moderngl.VertexArray] = {}
+
+    def vao(self, program: moderngl.Program) -> moderngl.VertexArray:
+        vao = self._vaos.get(program.glo)
+        if vao is None:
+            vao = self.ctx.vertex_array(
+                program, [(self.vbo, VERTEX_FORMAT, *VERTEX_ATTRIBUTES)], self.ibo, index_element_size=4, skip_errors=True
+            )
+            self._vaos[program.glo] = vao
+        return vao
+
+    def release(self) -> None:
+        for vao in self._vaos.values():
+            vao.release()
+        self._vaos.clear()
+        self.vbo.release()
+        self.ibo.release()
+
+
+@dataclass
+class FrameUniforms:
+    """Per-view values every surface pass sets: camera and lights, float32, column-major."""
+
+    view_proj: np.ndarray    # (4, 4) world -> clip
+    view_rot: np.ndarray     # (3, 3) world -> eye rotation
+    eye: np.ndarray          # (3,) metres
+    light_dir: np.ndarray    # (64, 4) unit vector toward each light
+    light_rgb: np.ndarray    # (64, 4) c_l E_l
+    light_count: int
+    key_light: tuple = (0.0, 1.0, 0.0)  # unit vector toward the strongest light
+
+    def light_key(self) -> tuple:
+        n = self.light_count
+        return (n, self.light_dir[:n].round(6).tobytes(), self.light_rgb[:n].round(6).tobytes())
+
+    def orientation_key(self) -> bytes:
+        # 1e-6 of rotation is far below a sphere-map texel (2/256)
+        return self.view_rot.round(6).tobytes()
+
+
+def light_arrays(lights) -> tuple[np.ndarray, np.ndarray, int]:
+    """(64, 4) directions, (64, 4) colour x irradiance, and the count, from ``scene.Light``s."""
+    direction = np.zeros((MAX_LIGHTS, 4), np.float32)
+    rgb = np.zeros((MAX_LIGHTS, 4), np.float32)
+    lights = list(lights)[:MAX_LIGHTS]
+    for i, light in enumerate(lights):
+        direction[i, :3] = light.to_light()
+        rgb[i, :3] = colorimetry.cct_to_linear_rgb(light.cct_K) * light.irradiance
+    return direction, rgb, len(lights)
+
+
+def set_uniforms(program: moderngl.Program, values: dict) -> None:
+    """Set the uniforms ``program`` has; a name it lacks (optimised out, or another variant's) is skipped."""
+    for name, value in values.items():
+        if name not in program:
+            continue
+        member = program[name]
+        if isinstance(value, np.ndarray):
+            member.write(np.ascontiguousarray(value, dtype=np.float32).tobytes())
+        else:
+            member.value = value
+
+
+def frame_values(frame: FrameUniforms) -> dict:
+    return {
+        "u_view_proj": frame.view_proj.T,  # GL reads column-major
+        "u_view_rot": frame.view_rot.T,
+        "u_eye": tuple(float(x) for x in frame.eye),
+        "u_light_dir": frame.light_dir,
+        "u_light_rgb": frame.light_rgb,
+        "u_light_count": int(frame.light_count),
+        "u_key_light": tuple(float(x) for x in frame.key_light),
+        "u_luminance_weights": tuple(float(x) for x in colorimetry.LUMINANCE_WEIGHTS),
+        "u_tone_knee": float(colorimetry.TONE_KNEE),
+    }
+
+
+def paint_values(paint) -> dict:
+    """Uniforms of a :class:`PaintGPU` (textures are bound by the pass)."""
+    return {
+        "u_table_size": float(paint.table_size),
+        "u_coat_ior": float(paint.ior),
+        "u_gloss_scale": float(paint.gloss_scale),
+        "u_env_lod": 0.0,
+        "u_peel_tile_m": float(paint.peel_tile_m or 1.0),
+        "u_emboss_tile_m": float(paint.peel_tile_m or 1.0),
+        "u_emboss_h_max": float(paint.peel_h_max),
+        **paint.flake_uniforms,
+    }
+
+
+def bind_textures(program: moderngl.Program, textures: dict) -> None:
+    """Bind ``{uniform name: texture}`` to consecutive units, skipping names the program lacks."""
+    unit = 0
+    for name, texture in textures.items():
+        if texture is None or name not in program:
+            continue
+        texture.use(location=unit)
+        program[name].value = unit
+        unit += 1

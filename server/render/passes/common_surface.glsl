@@ -1,0 +1,126 @@
+// common_surface.glsl: texture coordinates from world position (no UVs needed), orange-peel
+// normal perturbation and the flake factor. Mirrors server/paint/flakes.py (planar_uv,
+// tangent_frame, flake_factor) and the normal-map convention of server/paint/peel.py.
+//
+// Dominant-axis projection: the axis of the largest |N| component picks the plane,
+// x -> (z, y), y -> (x, z), z -> (x, y); uv = plane coordinates / tile_m. Ties go to the lower
+// axis. Seams fall where the axis switches; both textures are random, so a seam is not seen.
+#ifndef COMMON_SURFACE
+#define COMMON_SURFACE
+
+int dominant_axis(vec3 N) {
+    vec3 a = abs(N);
+    if (a.x >= a.y && a.x >= a.z) return 0;
+    return a.y >= a.z ? 1 : 2;
+}
+
+vec2 planar_uv_m(vec3 P, int axis) {
+    return axis == 0 ? P.zy : (axis == 1 ? P.xz : P.xy);
+}
+
+#if defined PEEL
+uniform sampler2D u_peel_normal;  // tangent-space unit normal (x along u, y along v), peel.normal_map
+uniform float u_peel_tile_m;      // metres per tile side
+
+// Orange peel: the tangent-space normal of the height field, expressed in the frame of the
+// projection's own axes (u axis, v axis, N), each made orthogonal to N.
+vec3 peel_normal(vec3 P, vec3 N) {
+    int axis = dominant_axis(N);
+    vec3 U = axis == 0 ? vec3(0, 0, 1) : vec3(1, 0, 0);
+    vec3 W = axis == 2 ? vec3(0, 1, 0) : (axis == 0 ? vec3(0, 1, 0) : vec3(0, 0, 1));
+    vec3 T = safe_normalize(U - dot(U, N) * N, U);
+    vec3 B = safe_normalize(W - dot(W, N) * N, W);
+    vec3 n = texture(u_peel_normal, planar_uv_m(P, axis) / u_peel_tile_m).xyz;
+    return safe_normalize(n.x * T + n.y * B + n.z * N, N);
+}
+#endif
+
+#if defined FLAKES
+uniform sampler2D u_flake_levels;      // RGBA32F, explicit mips: rgb = flake normal (T, B, N), a = coverage
+uniform sampler2D u_flake_correction;  // R32F, (M, M * levels): level k's grid is rows k M .. k M + M - 1
+uniform float u_flake_tile_m;          // metres per tile side
+uniform float u_flake_mix;             // sparkle / (1 + sparkle)
+uniform float u_flake_lobe_rad;        // glint lobe, radians
+uniform float u_flake_g_floor;         // diffuse share of a flake
+uniform float u_flake_texels_per_flake;
+uniform int u_flake_size;              // level-0 texels a side
+uniform int u_flake_level_count;
+uniform int u_flake_grid;              // M
+
+// flakes.FADE_PX_LO / FADE_PX_HI: glints fade as a flake's footprint drops below a pixel
+const float FADE_PX_LO = 0.5;
+const float FADE_PX_HI = 1.5;
+
+struct Flake { vec3 n; float c; int k; float a; vec3 T; vec3 B; };
+
+#if defined FRAGMENT_SHADER
+
+// The flake under this pixel: its texel at the level the footprint selects, and the frame.
+// Call from uniform control flow (it takes screen-space derivatives).
+Flake flake_sample(vec3 P, vec3 N) {
+    Flake f;
+    int axis = dominant_axis(N);
+    vec2 uv = planar_uv_m(P, axis) / u_flake_tile_m;
+    vec2 texels = uv * float(u_flake_size);
+    // GL's level of detail: log2 of texels per pixel (OpenGL 4.5 core, eq. 8.7, isotropic)
+    float rho = max(length(dFdx(texels)), length(dFdy(texels)));
+    float lod = log2(max(rho, 1e-8));
+    f.k = clamp(int(floor(lod + 0.5)), 0, u_flake_level_count - 1);
+    int s = max(u_flake_size >> f.k, 1);
+    ivec2 cell = ivec2(floor(fract(uv) * float(s))) % s;
+    vec4 texel = texelFetch(u_flake_levels, cell, f.k);
+    f.n = texel.xyz;
+    f.c = texel.w;
+    float px = u_flake_texels_per_flake * exp2(-lod);
+    f.a = smoothstep(FADE_PX_LO, FADE_PX_HI, px) * u_flake_mix;
+    vec3 e = axis == 0 ? vec3(0, 0, 1) : vec3(1, 0, 0);
+    f.T = safe_normalize(e - dot(e, N) * N, e);
+    f.B = cross(N, f.T);
+    return f;
+}
+#endif
+
+// flakes._grid_vector: a grid node (hx, hy), scaled into the unit disc, lifted to the hemisphere
+vec3 grid_vector(float hx, float hy) {
+    float r = sqrt(hx * hx + hy * hy);
+    float s = r > 1.0 ? 1.0 / max(r, 1e-30) : 1.0;
+    float x = hx * s, y = hy * s;
+    return vec3(x, y, sqrt(max(1.0 - x * x - y * y, 0.0)));
+}
+
+// Spherical Gaussian glint (Wang et al. 2009, "All-frequency rendering of dynamic,
+// spatially-varying reflectance") plus the diffuse floor: flakes.glint.
+float glint(vec3 n, vec3 h) {
+    return exp((dot(n, h) - 1.0) / (u_flake_lobe_rad * u_flake_lobe_rad)) + u_flake_g_floor;
+}
+
+// The glint and its mean, both bilinear over the correction grid at the half vector.
+void flake_terms(Flake f, vec3 N, vec3 V, vec3 L, out float g_sum, out float G_sum) {
+    vec3 H = safe_normalize(V + L, N);
+    float M = float(u_flake_grid);
+    float fx = clamp((dot(H, f.T) + 1.0) * 0.5 * (M - 1.0), 0.0, M - 1.0);
+    float fy = clamp((dot(H, f.B) + 1.0) * 0.5 * (M - 1.0), 0.0, M - 1.0);
+    int i0 = min(int(floor(fx)), u_flake_grid - 2);
+    int j0 = min(int(floor(fy)), u_flake_grid - 2);
+    float tx = fx - float(i0), ty = fy - float(j0);
+    float step = 2.0 / (M - 1.0);
+    g_sum = 0.0;
+    G_sum = 0.0;
+    for (int corner = 0; corner < 4; ++corner) {
+        int di = corner & 1, dj = corner >> 1;
+        float w = (di == 1 ? tx : 1.0 - tx) * (dj == 1 ? ty : 1.0 - ty);
+        vec3 h_node = grid_vector(-1.0 + float(i0 + di) * step, -1.0 + float(j0 + dj) * step);
+        g_sum += w * glint(f.n, h_node);
+        G_sum += w * texelFetch(u_flake_correction, ivec2(i0 + di, f.k * u_flake_grid + j0 + dj), 0).r;
+    }
+}
+
+// F_flake = 1 - a + a c g~ / G~ : mean exactly 1 over every level at every geometry (flakes.py).
+float flake_factor(Flake f, vec3 N, vec3 V, vec3 L) {
+    float g_sum, G_sum;
+    flake_terms(f, N, V, L, g_sum, G_sum);
+    return G_sum > 0.0 ? 1.0 - f.a + f.a * f.c * g_sum / G_sum : 1.0;
+}
+#endif
+
+#endif

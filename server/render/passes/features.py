@@ -1,0 +1,47 @@
+"""The feature set of one draw: which shader variant, and the key programs are cached by."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+LIGHT_MODES = ("explicit", "vertex", "spheremap")
+ENVIRONMENT_KINDS = ("cube", "sphere", "none")
+
+_LIGHT_DEFINES = {"explicit": "LIGHT_EXPLICIT", "vertex": "LIGHT_VERTEX", "spheremap": "LIGHT_SPHEREMAP"}
+_ENV_DEFINES = {"cube": "ENV_CUBE", "sphere": "ENV_SPHERE", "none": None}
+
+
+def validate_choice(value: str, choices: tuple[str, ...], what: str) -> str:
+    """Return ``value`` if it is one of ``choices``, else raise naming the field and the valid names."""
+    if value not in choices:
+        raise ValueError(f"{what} must be one of {', '.join(repr(c) for c in choices)}, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Features:
+    """What a surface draw computes. Equal features share one compiled program."""
+
+    light_mode: Literal["explicit", "vertex", "spheremap"] = "explicit"
+    environment: Literal["cube", "sphere", "none"] = "cube"
+    flakes: bool = False
+    peel: bool = False
+    parametrisation: Literal["hd", "ta"] = "hd"
+
+    def __post_init__(self):
+        validate_choice(self.light_mode, LIGHT_MODES, "light_mode")
+        validate_choice(self.environment, ENVIRONMENT_KINDS, "environment")
+        validate_choice(self.parametrisation, ("hd", "ta"), "parametrisation")
+
+    def defines(self) -> dict[str, object]:
+        out: dict[str, object] = {_LIGHT_DEFINES[self.light_mode]: True}
+        if _ENV_DEFINES[self.environment]:
+            out[_ENV_DEFINES[self.environment]] = True
+        if self.flakes:
+            out["FLAKES"] = True
+        if self.peel:
+            out["PEEL"] = True
+        if self.parametrisation == "ta":
+            out["TABLE_TA"] = True
+        return out

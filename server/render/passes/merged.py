@@ -1,0 +1,28 @@
+"""The merged single-texture pass for far traffic (merged.glsl; the paper, sec. 3.4)."""
+
+from __future__ import annotations
+
+import moderngl
+
+from .base import FrameUniforms, MeshGPU, bind_textures, frame_values, set_uniforms
+from .lightmap import LightMapPass
+from .resources import EnvironmentGPU, PaintGPU
+from .shader import ProgramCache
+
+SHADER = "merged.glsl"
+
+
+class MergedPass:
+    """One texture, one lookup a pixel: lights and the coat's environment reflection baked
+    together into a reflection-space sphere map per paint and view orientation."""
+
+    def __init__(self, programs: ProgramCache, lightmaps: LightMapPass):
+        self.programs = programs
+        self.lightmaps = lightmaps
+
+    def render(self, mesh: MeshGPU, paint: PaintGPU, environment: EnvironmentGPU | None, frame: FrameUniforms) -> None:
+        merged = self.lightmaps.get("merged", paint, environment, frame)
+        program = self.programs.get(SHADER, {})
+        set_uniforms(program, frame_values(frame))
+        bind_textures(program, {"u_merged": merged})
+        mesh.vao(program).render(moderngl.TRIANGLES)

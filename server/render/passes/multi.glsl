@@ -1,0 +1,102 @@
+// multi.glsl: the texture passes of the paper's multi-pass mode (sec. 2.3), one program per
+// PASS_* define; the colour pass is surface.glsl with no coat, flakes or peel.
+//   PASS_EMBOSS_A     orange peel, E0 at uv:          1 + K (E0(uv) - 1/2)        (replace)
+//   PASS_EMBOSS_B     its negative E1, shifted:        K (E1(uv + d) - 1/2)       (additive)
+//   (colour pass)     x basecoat                                                  (multiply)
+//   PASS_PARTICLES    x (1 - a) G~ + a c g~                                        (multiply)
+//   PASS_CORRECTION   x 1 / G~                                                    (multiply)
+//   PASS_ENVIRONMENT  + environment, weighted by alpha = k_gloss F_coat             (SRC_ALPHA, ONE)
+// Emboss (the paper's "diffuse bump mapping", peel.emboss_shading): E0(uv) + E1(uv + d) - 1
+// = (h(uv) - h(uv + d)) / (2 h_max) ~ -|d| grad h . l / (2 h_max), so with
+// K = 2 h_max / |d|_m * sin(theta_L) / max(N.L, 0.2) the sum of the two passes is 1 + dN.L / N.L,
+// the relative change of the diffuse term (0.2 bounds the gain near the terminator).
+// Particles x correction = 1 - a + a c g~ / G~ = F_flake of flakes.py, exactly; the particles
+// pass carries the binder share (1 - a) G~ so that the product needs no division by blending.
+// Flakes and the emboss follow the key light (the paper's single-light construction).
+// Unpainted parts output the identity of each blend (1 for multiply, 0 for add).
+#include "common_math.glsl"
+#include "common_surface.glsl"
+#include "common_coat.glsl"
+
+#if defined VERTEX_SHADER
+// multi-pass draws depth-test EQUAL across programs: clip positions must be bit-identical
+invariant gl_Position;
+uniform mat4 u_view_proj;
+uniform vec3 u_eye;
+in vec3 in_position;
+in vec3 in_normal;
+in float in_painted;
+in vec3 in_base_colour;
+out vec3 v_position;
+out vec3 v_normal;
+out float v_painted;
+void main() {
+    v_position = in_position;
+    vec3 V = safe_normalize(u_eye - in_position, vec3(0.0, 0.0, 1.0));
+    v_normal = safe_normalize(in_normal, V);
+    v_painted = in_painted;
+    gl_Position = u_view_proj * vec4(in_position, 1.0);
+}
+
+#elif defined FRAGMENT_SHADER
+uniform vec3 u_eye;
+uniform vec3 u_key_light;  // unit vector toward the strongest light, world
+#if defined PASS_EMBOSS_A || defined PASS_EMBOSS_B
+uniform sampler2D u_emboss;   // R: E0 (PASS_EMBOSS_A) or E1 (PASS_EMBOSS_B), peel.emboss
+uniform float u_emboss_tile_m;
+uniform float u_emboss_h_max;  // metres that E0 = 1 stands for
+#endif
+in vec3 v_position;
+in vec3 v_normal;
+in float v_painted;
+out vec4 f_colour;
+
+void main() {
+    vec3 V = safe_normalize(u_eye - v_position, vec3(0.0, 0.0, 1.0));
+    vec3 N = safe_normalize(v_normal, V);
+    if (!gl_FrontFacing) N = -N;
+    float painted = clamp(v_painted, 0.0, 1.0);
+#if defined FLAKES
+    Flake flake = flake_sample(v_position, N);
+#endif
+#if defined PASS_EMBOSS_A || defined PASS_EMBOSS_B
+    int axis = dominant_axis(N);
+    vec3 U = axis == 0 ? vec3(0, 0, 1) : vec3(1, 0, 0);
+    vec3 W = axis == 1 ? vec3(0, 0, 1) : vec3(0, 1, 0);
+    vec2 uv = planar_uv_m(v_position, axis) / u_emboss_tile_m;
+    float NoL = dot(N, u_key_light);
+    vec2 L_t = vec2(dot(u_key_light, U), dot(u_key_light, W));
+    float sin_L = length(u_key_light - NoL * N);
+    float size = float(textureSize(u_emboss, 0).x);
+    float d_m = u_emboss_tile_m / size;  // one texel, metres (shift_texels = 1)
+    float K = 2.0 * u_emboss_h_max / d_m * sin_L / max(NoL, 0.2);
+#if defined PASS_EMBOSS_A
+    float value = 1.0 + K * (texture(u_emboss, uv).r - 0.5);
+    float identity = 1.0;
+#else
+    vec2 dir = length(L_t) > 1e-12 ? normalize(L_t) : vec2(0.0);
+    float value = K * (texture(u_emboss, uv + dir / size).r - 0.5);
+    float identity = 0.0;
+#endif
+    // the emboss modulates the diffuse term, which is 0 below the terminator
+    value = NoL > 0.0 ? value : identity;
+    f_colour = vec4(vec3(mix(identity, value, painted)), 1.0);
+#elif defined PASS_PARTICLES
+    float g_sum, G_sum;
+    flake_terms(flake, N, V, u_key_light, g_sum, G_sum);
+    float value = (1.0 - flake.a) * G_sum + flake.a * flake.c * g_sum;
+    f_colour = vec4(vec3(mix(1.0, G_sum > 0.0 ? value : 1.0, painted)), 1.0);
+#elif defined PASS_CORRECTION
+    float g_sum, G_sum;
+    flake_terms(flake, N, V, u_key_light, g_sum, G_sum);
+    f_colour = vec4(vec3(mix(1.0, G_sum > 0.0 ? 1.0 / G_sum : 1.0, painted)), 1.0);
+#elif defined PASS_ENVIRONMENT
+    vec3 N_coat = N;
+#if defined PEEL
+    N_coat = peel_normal(v_position, N);
+#endif
+    float F = u_gloss_scale * fresnel_dielectric(abs(dot(N_coat, V)), u_coat_ior);
+    f_colour = vec4(finite_or_zero(environment_radiance(reflect(-V, N_coat))), F * painted);
+#endif
+}
+#endif

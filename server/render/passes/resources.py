@@ -1,0 +1,217 @@
+"""GPU copies of a paint's textures and of an environment, uploaded once and cached.
+
+The paint side reads :class:`server.paint.bake.PaintTextures` through the contract of
+docs/architecture.md (``.table``, ``.flakes``, ``.peel``, ``.coat``); the field names of the
+flake, peel and coat records are read by :func:`_field`, which accepts the few spellings the
+contract left open and names the missing field in its error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import moderngl
+import numpy as np
+
+#: GL_TEXTURE_MAX_ANISOTROPY. 1 (off): llvmpipe's anisotropic filter costs ~40x the fill of a
+#: peel-textured car (measured 3.0 s vs 0.08 s a 320x240 frame, 2-core CPU, llvmpipe), and the
+#: peel normal map is smooth at the texel scale, so trilinear filtering loses nothing visible.
+ANISOTROPY = 1.0
+#: Cube-map face size limits for the environment: 256 resolves a sharp showroom to about
+#: 0.35 deg a texel; 32 is enough once the DOI blur spans several texels.
+ENV_CUBE_MAX = 256
+ENV_CUBE_MIN = 32
+
+
+def _field(obj, names: tuple[str, ...], what: str):
+    for name in names:
+        if hasattr(obj, name):
+            return getattr(obj, name)
+    raise AttributeError(f"{what}: needs one of the fields {', '.join(names)}")
+
+
+def _texture_2d(ctx: moderngl.Context, data: np.ndarray, repeat: bool, mipmaps: bool) -> moderngl.Texture:
+    data = np.ascontiguousarray(np.nan_to_num(np.asarray(data, dtype=np.float32), nan=0.0, posinf=0.0, neginf=0.0))
+    components = 1 if data.ndim == 2 else data.shape[2]
+    height, width = data.shape[:2]
+    texture = ctx.texture((width, height), components, data.astype(np.float32).tobytes(), dtype="f4")
+    texture.repeat_x = texture.repeat_y = repeat
+    if mipmaps:
+        texture.build_mipmaps()
+        texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        if ANISOTROPY > 1.0:
+            texture.anisotropy = ANISOTROPY
+    else:
+        texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    return texture
+
+
+@dataclass
+class PaintGPU:
+    """One paint on the GPU: its colour table, optional flake and peel textures, coat constants."""
+
+    paint_id: str
+    parametrisation: str            # 'hd' | 'ta'
+    table: moderngl.Texture
+    table_size: int
+    ior: float
+    gloss_scale: float
+    doi_blur_rad: float
+    flake_size_m: float = 0.0       # mean flake diameter, metres (LOD)
+    flake_levels: moderngl.Texture | None = None
+    flake_correction: moderngl.Texture | None = None
+    flake_uniforms: dict = field(default_factory=dict)
+    peel_normal: moderngl.Texture | None = None
+    peel_emboss: tuple = ()         # (E0, E1) textures
+    peel_tile_m: float = 0.0
+    peel_h_max: float = 0.0
+    peel_wavelength_m: float = 0.0  # dominant orange-peel wavelength, metres (LOD)
+
+    @property
+    def has_flakes(self) -> bool:
+        return self.flake_levels is not None
+
+    @property
+    def has_peel(self) -> bool:
+        return self.peel_normal is not None
+
+    def release(self) -> None:
+        for texture in (self.table, self.flake_levels, self.flake_correction, self.peel_normal, *self.peel_emboss):
+            if texture is not None:
+                texture.release()
+
+
+def upload_flake_levels(ctx: moderngl.Context, levels: list[np.ndarray]) -> moderngl.Texture:
+    """The explicit mip chain of flakes.py, level k written as is (GL box mipmaps would average
+    the flake normals; a glint of an averaged normal is not the average of the glints)."""
+    base = np.ascontiguousarray(levels[0], dtype=np.float32)
+    size = base.shape[0]
+    texture = ctx.texture((size, size), 4, base.tobytes(), dtype="f4")
+    texture.build_mipmaps(0, len(levels) - 1)  # allocates the levels; each is overwritten below
+    for k, level in enumerate(levels[1:], start=1):
+        texture.write(np.ascontiguousarray(level, dtype=np.float32).tobytes(), level=k)
+    texture.filter = (moderngl.NEAREST_MIPMAP_NEAREST, moderngl.NEAREST)
+    texture.repeat_x = texture.repeat_y = True
+    return texture
+
+
+def dominant_wavelength_m(peel) -> float:
+    """Geometric-mean wavelength of the orange-peel band with the largest RMS slope, metres."""
+    from server.paint.peel import BANDS_M
+
+    slopes = getattr(peel, "bands_rms_slope", {}) or {}
+    held = {band: s for band, s in slopes.items() if band in BANDS_M and s > 0.0}
+    if not held:
+        return float(peel.tile_m) / 8.0  # no band record: an eighth of the tile
+    band = max(held, key=held.get)
+    low, high = BANDS_M[band]
+    return float(math.sqrt(low * high))
+
+
+def upload_paint(ctx: moderngl.Context, paint_id: str, textures, flake_size_m: float = 0.0) -> PaintGPU:
+    """Upload a ``PaintTextures`` (docs/architecture.md) and return its :class:`PaintGPU`."""
+    table = textures.table
+    data = np.asarray(table.data)
+    if data.ndim != 3 or data.shape[0] != data.shape[1] or data.shape[2] != 3:
+        raise ValueError(f"paint {paint_id!r}: table.data must be (N, N, 3), got {data.shape}")
+    parametrisation = str(getattr(table, "parametrisation", "hd"))
+    if parametrisation not in ("hd", "ta"):
+        raise ValueError(f"paint {paint_id!r}: table.parametrisation must be 'hd' or 'ta', got {parametrisation!r}")
+    coat = textures.coat
+    gpu = PaintGPU(
+        paint_id=paint_id,
+        parametrisation=parametrisation,
+        table=_texture_2d(ctx, data, repeat=False, mipmaps=False),
+        table_size=int(data.shape[0]),
+        ior=float(_field(coat, ("ior",), "coat")),
+        gloss_scale=float(_field(coat, ("gloss_scale", "k_gloss", "gloss"), "coat")),
+        doi_blur_rad=float(_field(coat, ("doi_blur_rad", "blur_rad", "doi_blur"), "coat")),
+        flake_size_m=flake_size_m,
+    )
+    flakes = getattr(textures, "flakes", None)
+    if flakes is not None:
+        gpu.flake_levels = upload_flake_levels(ctx, flakes.levels)
+        correction = np.asarray(flakes.correction, dtype=np.float32)
+        n_levels, grid = correction.shape[0], correction.shape[-1]
+        gpu.flake_correction = _texture_2d(ctx, correction.reshape(n_levels * grid, grid), repeat=False, mipmaps=False)
+        gpu.flake_correction.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        gpu.flake_uniforms = {
+            "u_flake_tile_m": float(flakes.tile_m),
+            "u_flake_mix": float(flakes.mix),
+            "u_flake_lobe_rad": float(flakes.lobe_rad),
+            "u_flake_g_floor": float(flakes.g_floor),
+            "u_flake_texels_per_flake": float(flakes.texels_per_flake),
+            "u_flake_size": int(np.asarray(flakes.levels[0]).shape[0]),
+            "u_flake_level_count": int(len(flakes.levels)),
+            "u_flake_grid": int(grid),
+        }
+    peel = getattr(textures, "peel", None)
+    if peel is not None:
+        gpu.peel_tile_m = float(peel.tile_m)
+        gpu.peel_h_max = float(peel.h_max)
+        gpu.peel_wavelength_m = dominant_wavelength_m(peel)
+        gpu.peel_normal = _texture_2d(ctx, peel.normal, repeat=True, mipmaps=True)
+        emboss = np.asarray(peel.emboss, dtype=np.float32)
+        gpu.peel_emboss = tuple(_texture_2d(ctx, emboss[i], repeat=True, mipmaps=True) for i in range(2))
+    return gpu
+
+
+# --- environment ---------------------------------------------------------------------------
+
+def cube_face_directions(size: int) -> np.ndarray:
+    """(6, size, size, 3) unit directions of the texel centres of a GL cube map, faces in the
+    order +X, -X, +Y, -Y, +Z, -Z, row = t (OpenGL 4.5 core spec, table 8.19)."""
+    c = (np.arange(size) + 0.5) / size * 2.0 - 1.0
+    sc, tc = np.meshgrid(c, c)  # sc along columns, tc along rows
+    one = np.ones_like(sc)
+    faces = [
+        (one, -tc, -sc), (-one, -tc, sc),
+        (sc, one, tc), (sc, -one, -tc),
+        (sc, -tc, one), (-sc, -tc, -one),
+    ]
+    dirs = np.stack([np.stack(f, axis=-1) for f in faces])
+    return dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)
+
+
+def cube_size_for_blur(blur_rad: float) -> int:
+    """Face size whose texel (about (pi/2)/size rad) is no wider than half the blur lobe."""
+    if blur_rad <= 0.0:
+        return ENV_CUBE_MAX
+    size = 2 ** math.ceil(math.log2(math.pi / blur_rad))
+    return int(min(max(size, ENV_CUBE_MIN), ENV_CUBE_MAX))
+
+
+class EnvironmentGPU:
+    """An environment on the GPU: one cube map per DOI blur in use, from
+    ``Environment.radiance(dirs, blur_rad)`` (the function the reference evaluator samples).
+
+    moderngl 5.12 cannot write cube-map mip levels (``TextureCube.write`` has no ``level``), so
+    the prefiltered chain is kept as separate cube textures, one per blur, each sampled at
+    level 0 with bilinear filtering.
+    """
+
+    def __init__(self, ctx: moderngl.Context, environment, name: str = "environment"):
+        self.ctx = ctx
+        self.environment = environment
+        self.name = name
+        self._cubes: dict[float, moderngl.TextureCube] = {}
+
+    def cube(self, blur_rad: float) -> moderngl.TextureCube:
+        # 1e-4 rad (0.006 deg) keys: paints whose blur differs by less share a texture
+        key = round(float(blur_rad), 4)
+        texture = self._cubes.get(key)
+        if texture is None:
+            size = cube_size_for_blur(key)
+            dirs = cube_face_directions(size)
+            rgb = np.asarray(self.environment.radiance(dirs.reshape(-1, 3), key), dtype=np.float64)
+            rgb = np.nan_to_num(np.maximum(rgb, 0.0), nan=0.0, posinf=0.0).reshape(6, size, size, 3)
+            texture = self.ctx.texture_cube((size, size), 3, rgb.astype(np.float32).tobytes(), dtype="f4")
+            texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            self._cubes[key] = texture
+        return texture
+
+    def release(self) -> None:
+        for texture in self._cubes.values():
+            texture.release()
+        self._cubes.clear()

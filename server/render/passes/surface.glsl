@@ -1,0 +1,102 @@
+// surface.glsl: the single-pass paint shader; every texture of a paint sampled at once.
+//   C = sum_l c_l E_l max(N.L_l, 0) R(theta_h, theta_d) F_flake + k_gloss F_coat(theta) Env_DOI(R_V)
+// Variants (#define):
+//   LIGHT_EXPLICIT   per pixel, every light (default)
+//   LIGHT_VERTEX     the paper's per-vertex calculation, interpolated
+//   LIGHT_SPHEREMAP  lights baked into a reflection-space sphere map (lightmap.glsl)
+//   ENV_CUBE / ENV_SPHERE  environment for the coat (none: no coat term)
+//   PEEL, FLAKES, TABLE_TA   see common_surface.glsl / common_table.glsl
+// Unpainted parts (painted = 0: glass, tyres, trim) are Lambertian with the mesh's base colour.
+#include "common_math.glsl"
+#include "common_table.glsl"
+#include "common_surface.glsl"
+#include "common_lights.glsl"
+#include "common_coat.glsl"
+
+#if defined VERTEX_SHADER
+// multi-pass draws depth-test EQUAL across programs: clip positions must be bit-identical
+invariant gl_Position;
+uniform mat4 u_view_proj;
+uniform vec3 u_eye;
+in vec3 in_position;
+in vec3 in_normal;
+in float in_painted;
+in vec3 in_base_colour;
+out vec3 v_position;
+out vec3 v_normal;
+out float v_painted;
+out vec3 v_base_colour;
+#if defined LIGHT_VERTEX
+out vec3 v_basecoat;   // sum over lights of c E max(N.L, 0) R, at the vertex
+out vec3 v_irradiance; // sum over lights of c E max(N.L, 0) (for unpainted parts)
+#endif
+void main() {
+    v_position = in_position;
+    vec3 V = safe_normalize(u_eye - in_position, vec3(0.0, 0.0, 1.0));
+    v_normal = safe_normalize(in_normal, V);
+    v_painted = in_painted;
+    v_base_colour = in_base_colour;
+#if defined LIGHT_VERTEX
+    v_basecoat = basecoat_lights(v_normal, V);
+    v_irradiance = irradiance_lights(v_normal);
+#endif
+    gl_Position = u_view_proj * vec4(in_position, 1.0);
+}
+
+#elif defined FRAGMENT_SHADER
+uniform vec3 u_eye;
+#if defined LIGHT_SPHEREMAP
+uniform sampler2D u_light_sphere;  // rgb: paint basecoat sum; a: irradiance luminance
+#endif
+in vec3 v_position;
+in vec3 v_normal;
+in float v_painted;
+in vec3 v_base_colour;
+#if defined LIGHT_VERTEX
+in vec3 v_basecoat;
+in vec3 v_irradiance;
+#endif
+out vec4 f_colour;
+
+void main() {
+    vec3 V = safe_normalize(u_eye - v_position, vec3(0.0, 0.0, 1.0));
+    vec3 N = safe_normalize(v_normal, V);
+    // a back face seen from behind (camera inside the car) shades as its front side
+    if (!gl_FrontFacing) N = -N;
+    vec3 N_coat = N;
+#if defined PEEL
+    N_coat = peel_normal(v_position, N);
+#endif
+#if defined FLAKES
+    Flake flake = flake_sample(v_position, N);  // takes derivatives: before any branch
+#endif
+
+#if defined LIGHT_VERTEX
+    vec3 basecoat = v_basecoat;
+    vec3 irradiance = v_irradiance;
+#elif defined LIGHT_SPHEREMAP
+    vec4 baked = texture(u_light_sphere, sphere_map_coord(u_view_rot * reflect(-V, N_coat)));
+    vec3 basecoat = baked.rgb;
+    vec3 irradiance = vec3(baked.a);
+#else
+    // the highlight follows the peel-perturbed normal (wavy reflections of the softboxes)
+#if defined FLAKES
+    vec3 basecoat = basecoat_lights_flaked(N_coat, V, flake, N);
+#else
+    vec3 basecoat = basecoat_lights(N_coat, V);
+#endif
+    vec3 irradiance = irradiance_lights(N);
+#endif
+
+#if defined FLAKES && !defined LIGHT_EXPLICIT
+    // vertex and spheremap modes cannot loop over lights here: flakes follow the key light
+    basecoat *= flake_factor(flake, N, V, u_key_light);
+#endif
+    vec3 paint = basecoat;
+#if defined ENV_CUBE || defined ENV_SPHERE
+    paint += coat_reflection(N_coat, V);
+#endif
+    vec3 unpainted = v_base_colour * irradiance;
+    f_colour = vec4(finite_or_zero(mix(unpainted, paint, clamp(v_painted, 0.0, 1.0))), 1.0);
+}
+#endif

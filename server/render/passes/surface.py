@@ -1,0 +1,50 @@
+"""The single-pass paint pass: every texture of a paint sampled in one draw (surface.glsl)."""
+
+from __future__ import annotations
+
+import moderngl
+
+from .base import FrameUniforms, MeshGPU, bind_textures, frame_values, paint_values, set_uniforms
+from .features import Features
+from .resources import EnvironmentGPU, PaintGPU
+from .shader import ProgramCache
+
+SHADER = "surface.glsl"
+
+
+class SurfacePass:
+    """Draws one mesh with one paint, the variant compiled for its :class:`Features`."""
+
+    def __init__(self, programs: ProgramCache):
+        self.programs = programs
+
+    def program(self, features: Features) -> moderngl.Program:
+        return self.programs.get(SHADER, features.defines())
+
+    def render(
+        self,
+        mesh: MeshGPU,
+        paint: PaintGPU,
+        environment: EnvironmentGPU | None,
+        frame: FrameUniforms,
+        features: Features,
+        light_sphere: moderngl.Texture | None = None,
+        env_sphere: moderngl.Texture | None = None,
+    ) -> None:
+        program = self.program(features)
+        set_uniforms(program, frame_values(frame))
+        set_uniforms(program, paint_values(paint))
+        textures = {"u_table": paint.table}
+        if features.environment == "cube" and environment is not None:
+            textures["u_env_cube"] = environment.cube(paint.doi_blur_rad)
+        if features.environment == "sphere":
+            textures["u_env_sphere"] = env_sphere
+        if features.light_mode == "spheremap":
+            textures["u_light_sphere"] = light_sphere
+        if features.flakes:
+            textures["u_flake_levels"] = paint.flake_levels
+            textures["u_flake_correction"] = paint.flake_correction
+        if features.peel:
+            textures["u_peel_normal"] = paint.peel_normal
+        bind_textures(program, textures)
+        mesh.vao(program).render(moderngl.TRIANGLES)

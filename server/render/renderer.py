@@ -1,0 +1,321 @@
+"""The renderer: ``Renderer.render(state, quality) -> (H, W, 3) uint8`` (issue 3).
+
+Called only from the one GL thread (the server's scheduler owns it; ``context.assert_owner``
+checks every frame). Equal states give equal frames: nothing here depends on time or on the
+order of earlier frames except caches keyed by their inputs.
+
+Frame size: the viewport times its devicePixelRatio (each side capped at
+``scene.MAX_FRAME_SIDE_PX``); the interactive tier renders at :data:`INTERACTIVE_SCALE` of that
+(the client scales it up), the still tier at full size with MSAA.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from collections.abc import Mapping
+from typing import Callable, Literal
+
+import moderngl
+import numpy as np
+
+from server.scene import MAX_FRAME_SIDE_PX, SceneState
+
+from . import lod
+from .compositor import STILL_SAMPLES, Compositor, Targets, layout_cells
+from .context import assert_owner, check_gl, create_context, adopt_context
+from .passes.base import FrameUniforms, MeshGPU, light_arrays
+from .passes.features import Features, validate_choice
+from .passes.lightmap import LightMapPass
+from .passes.merged import MergedPass
+from .passes.multi import MultiPass
+from .passes.resources import EnvironmentGPU, PaintGPU, upload_paint
+from .passes.shader import ProgramCache
+from .passes.surface import SurfacePass
+
+#: Interactive tier scale: half the pixels per side is a quarter of the fill, which is where
+#: llvmpipe spends its time; a dragged car at half resolution is sharp enough to aim the view.
+INTERACTIVE_SCALE = 0.5
+#: Paints kept on the GPU; beyond it the least recently used is freed (4 viewports x 2 sessions).
+PAINT_CACHE_ENTRIES = 8
+
+QualityTier = Literal["interactive", "still"]
+
+
+def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(4, 4) world -> eye matrix, +Y up (a view straight up or down uses +Z as up)."""
+    forward = target - eye
+    forward = forward / max(np.linalg.norm(forward), 1e-12)
+    up = np.array([0.0, 1.0, 0.0]) if abs(forward[1]) < 0.999 else np.array([0.0, 0.0, 1.0])
+    side = np.cross(forward, up)
+    side /= np.linalg.norm(side)
+    up = np.cross(side, forward)
+    view = np.eye(4)
+    view[0, :3], view[1, :3], view[2, :3] = side, up, -forward
+    view[:3, 3] = -view[:3, :3] @ eye
+    return view
+
+
+def perspective(fov_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """(4, 4) OpenGL perspective projection (gluPerspective)."""
+    f = 1.0 / math.tan(math.radians(fov_deg) / 2.0)
+    proj = np.zeros((4, 4))
+    proj[0, 0] = f / aspect
+    proj[1, 1] = f
+    proj[2, 2] = (far + near) / (near - far)
+    proj[2, 3] = 2.0 * far * near / (near - far)
+    proj[3, 2] = -1.0
+    return proj
+
+
+def clip_range(eye: np.ndarray, centre: np.ndarray, radius: float) -> tuple[float, float]:
+    """Near and far planes enclosing a bounding sphere; from inside it, near = 1 cm."""
+    distance = float(np.linalg.norm(eye - centre))
+    far = distance + 2.0 * radius + 1.0
+    # near at half the gap to the sphere keeps depth precision for far cars (1e6 m) while a
+    # camera inside the car (gap <= 0) still sees its interior from 1 cm
+    near = max(0.01, 0.5 * (distance - radius))
+    return near, far
+
+
+def frame_uniforms(state: SceneState, aspect: float, mesh: MeshGPU) -> FrameUniforms:
+    eye = state.camera.eye()
+    target = np.asarray(state.camera.target_m, dtype=np.float64)
+    view = look_at(eye, target)
+    near, far = clip_range(eye, mesh.centre, mesh.radius)
+    proj = perspective(state.camera.fov_deg, aspect, near, far)
+    direction, rgb, count = light_arrays(state.lights)
+    key = max(state.lights, key=lambda light: light.irradiance).to_light() if state.lights else (0.0, 1.0, 0.0)
+    return FrameUniforms(
+        view_proj=(proj @ view).astype(np.float32),
+        view_rot=view[:3, :3].astype(np.float32),
+        eye=eye.astype(np.float32),
+        light_dir=direction,
+        light_rgb=rgb,
+        light_count=count,
+        key_light=tuple(float(x) for x in key),
+    )
+
+
+def _default_paints():
+    from server.paint.catalog import load_builtin_paints
+
+    return load_builtin_paints()
+
+
+def _default_bake(paint):
+    from server.paint.bake import bake_paint
+
+    return bake_paint(paint)
+
+
+def _default_mesh(name: str):
+    from server.render import mesh as meshes
+
+    return meshes.builtin_mesh(name) if name in meshes.BUILTIN_NAMES else meshes.load_mesh(name)
+
+
+def _default_environment(name: str):
+    from server.paint import environment
+
+    return environment.load_environment(name)
+
+
+def _resolver(source, what: str) -> Callable[[str], object]:
+    if source is None or callable(source):
+        return source
+    if isinstance(source, Mapping):
+        def lookup(key: str):
+            try:
+                return source[key]
+            except KeyError:
+                raise KeyError(f"{what} {key!r} not found; known: {', '.join(sorted(source))}") from None
+        return lookup
+    raise TypeError(f"{what}: expected a dict or a callable, got {type(source).__name__}")
+
+
+class Renderer:
+    """Renders a :class:`SceneState` into an 8-bit frame.
+
+    Parameters
+    ----------
+    ctx
+        A context from :func:`server.render.context.create_context`; None creates one (on the
+        calling thread, which then owns it).
+    paints
+        id -> ``PaintFile``: a dict or a callable; default the built-in catalog.
+    meshes
+        name -> ``Mesh``; default ``server.render.mesh`` (built-ins, else a file path).
+    environments
+        name -> ``Environment``; default ``server.paint.environment.load_environment`` (presets or .hdr).
+    textures
+        ``PaintFile`` -> ``PaintTextures``; default ``server.paint.bake.bake_paint``.
+    environment_kind
+        'cube' (default) or 'sphere' (the paper's sphere map, baked per view orientation).
+    """
+
+    def __init__(self, ctx: moderngl.Context | None = None, paints=None, meshes=None, environments=None,
+                 textures=None, environment_kind: str = "cube"):
+        if ctx is None:
+            ctx = create_context()
+        else:
+            adopt_context(ctx)
+        self.ctx = ctx
+        self.environment_kind = validate_choice(environment_kind, ("cube", "sphere"), "environment_kind")
+        self._paint_source = _resolver(paints, "paint")
+        self._mesh_source = _resolver(meshes, "mesh") or _default_mesh
+        self._env_source = _resolver(environments, "environment") or _default_environment
+        self._bake = textures or _default_bake
+        self.programs = ProgramCache(ctx)
+        self.surface = SurfacePass(self.programs)
+        self.lightmaps = LightMapPass(self.programs)
+        self.merged = MergedPass(self.programs, self.lightmaps)
+        self.multi = MultiPass(self.programs, self.surface)
+        self.compositor = Compositor(self.programs)
+        self._meshes: dict[str, MeshGPU] = {}
+        self._environments: dict[str, EnvironmentGPU] = {}
+        self._paints: OrderedDict[str, PaintGPU] = OrderedDict()
+        self._paint_files: dict[str, object] = {}
+        self.last_tiers: list[str] = []  # LOD tier chosen per viewport by the last frame
+        check_gl(ctx, "Renderer()")
+
+    # --- resources -------------------------------------------------------------------------
+
+    def paint_file(self, paint_id: str):
+        if paint_id not in self._paint_files:
+            if self._paint_source is None:
+                self._paint_source = _resolver(_default_paints(), "paint")
+            self._paint_files[paint_id] = self._paint_source(paint_id)
+        return self._paint_files[paint_id]
+
+    def paint(self, paint_id: str) -> PaintGPU:
+        gpu = self._paints.get(paint_id)
+        if gpu is None:
+            paint = self.paint_file(paint_id)
+            flakes = getattr(paint, "flakes", None)
+            flake_size_m = float(flakes.size_um) * 1e-6 if flakes is not None else 0.0
+            gpu = upload_paint(self.ctx, paint_id, self._bake(paint), flake_size_m=flake_size_m)
+            self._paints[paint_id] = gpu
+            while len(self._paints) > PAINT_CACHE_ENTRIES:
+                self._paints.popitem(last=False)[1].release()
+        else:
+            self._paints.move_to_end(paint_id)
+        return gpu
+
+    def mesh(self, name: str) -> MeshGPU:
+        if name not in self._meshes:
+            self._meshes[name] = MeshGPU(self.ctx, self._mesh_source(name))
+        return self._meshes[name]
+
+    def environment(self, name: str) -> EnvironmentGPU:
+        if name not in self._environments:
+            self._environments[name] = EnvironmentGPU(self.ctx, self._env_source(name), name)
+        return self._environments[name]
+
+    def release_paints(self, paint_ids=None) -> None:
+        """Free the GPU copies of ``paint_ids`` (all when None): a session closing, a paint edited."""
+        for paint_id in list(self._paints if paint_ids is None else paint_ids):
+            gpu = self._paints.pop(paint_id, None)
+            if gpu is not None:
+                gpu.release()
+            self._paint_files.pop(paint_id, None)
+
+    def release(self) -> None:
+        """Free every GL object this renderer made (the context itself stays)."""
+        self.release_paints()
+        for mesh in self._meshes.values():
+            mesh.release()
+        for env in self._environments.values():
+            env.release()
+        self._meshes.clear()
+        self._environments.clear()
+        self.lightmaps.release()
+        self.compositor.release()
+        self.programs.release()
+
+    # --- frames ----------------------------------------------------------------------------
+
+    @staticmethod
+    def frame_size(state: SceneState, quality: QualityTier) -> tuple[int, int]:
+        vp = state.viewport
+        scale = vp.device_pixel_ratio * (INTERACTIVE_SCALE if quality == "interactive" else 1.0)
+        width = min(max(1, int(round(vp.width_px * scale))), MAX_FRAME_SIDE_PX)
+        height = min(max(1, int(round(vp.height_px * scale))), MAX_FRAME_SIDE_PX)
+        return width, height
+
+    @staticmethod
+    def quality_of(state: SceneState, quality: str | None) -> QualityTier:
+        quality = quality or state.quality
+        if quality == "auto":
+            return "interactive" if state.interacting else "still"
+        return validate_choice(quality, ("interactive", "still"), "quality")  # type: ignore[return-value]
+
+    def render(self, state: SceneState, quality: str | None = None, labels: bool = True) -> np.ndarray:
+        """The frame of ``state``: (H, W, 3) uint8 display sRGB, top row first.
+
+        ``quality`` 'interactive' | 'still' (None: from ``state.quality``, 'auto' following
+        ``state.interacting``).
+        """
+        tier = self.quality_of(state, quality)
+        targets = self._draw(state, self.frame_size(state, tier), STILL_SAMPLES if tier == "still" else 1, labels)
+        frame = self.compositor.read(targets)
+        check_gl(self.ctx, "Renderer.render")
+        return frame
+
+    def render_linear(self, state: SceneState, size: tuple[int, int] | None = None, samples: int = 1) -> np.ndarray:
+        """The scene-linear frame (H, W, 4) float32 before the display transform (alpha: 1 where
+        geometry was drawn), for comparisons against the reference evaluator."""
+        size = size or self.frame_size(state, "still")
+        targets = self._draw(state, size, samples, labels=False)
+        image = self.compositor.read_linear(targets)
+        check_gl(self.ctx, "Renderer.render_linear")
+        return image
+
+    def features_for(self, state: SceneState, paint: PaintGPU, tier: str) -> Features:
+        return Features(
+            light_mode=state.light_mode,
+            environment=self.environment_kind,
+            flakes=paint.has_flakes and tier == "full",
+            peel=paint.has_peel and tier in ("full", "no-flakes"),
+            parametrisation=paint.parametrisation,  # type: ignore[arg-type]
+        )
+
+    def _draw(self, state: SceneState, size: tuple[int, int], samples: int, labels: bool) -> Targets:
+        assert_owner(self.ctx)
+        check_gl(self.ctx, "before frame")
+        samples = min(samples, max(1, self.ctx.max_samples))
+        mesh = self.mesh(state.mesh)
+        environment = self.environment(state.environment)
+        targets = self.compositor.targets(size, samples)
+        self.compositor.begin(targets)
+        cells = layout_cells(state.layout.kind, len(state.paints), size[0], size[1], state.layout.divider)
+        self.last_tiers = []
+        label_list = []
+        for cell in cells:
+            paint = self.paint(state.paints[cell.paint_index])
+            frame = frame_uniforms(state, cell.viewport[2] / max(cell.viewport[3], 1), mesh)
+            ppm = lod.pixels_per_metre(
+                float(np.linalg.norm(state.camera.eye() - mesh.centre)), state.camera.fov_deg, cell.viewport[3]
+            )
+            tier = lod.resolve_tier(state.lod, ppm, paint.flake_size_m, paint.peel_wavelength_m)
+            self.last_tiers.append(tier)
+            self.compositor.cell(targets, cell)
+            self._draw_paint(mesh, paint, environment, frame, self.features_for(state, paint, tier), tier,
+                             state.passes)
+            if labels and state.layout.kind != "single":
+                label_list.append((getattr(self.paint_file(paint.paint_id), "name", paint.paint_id), cell.scissor))
+        dividers = [cells[1].scissor[0]] if state.layout.kind == "wipe" else []
+        self.compositor.finish(targets, state.exposure_ev, label_list, dividers, state.viewport.device_pixel_ratio
+                               * (size[1] / max(1, self.frame_size(state, "still")[1])))
+        return targets
+
+    def _draw_paint(self, mesh, paint, environment, frame, features, tier, passes) -> None:
+        if tier == "merged":
+            self.merged.render(mesh, paint, environment, frame)
+            return
+        light_sphere = self.lightmaps.get("lights", paint, environment, frame) if features.light_mode == "spheremap" else None
+        env_sphere = self.lightmaps.get("env", paint, environment, frame) if features.environment == "sphere" else None
+        if passes == "multi":
+            self.multi.render(mesh, paint, environment, frame, features, light_sphere, env_sphere)
+        else:
+            self.surface.render(mesh, paint, environment, frame, features, light_sphere, env_sphere)
