@@ -372,11 +372,15 @@ def test_file_over_the_size_limit_is_refused(tmp_path, monkeypatch):
 
 
 def test_too_many_triangles_is_refused(tmp_path, monkeypatch):
-    path = tmp_path / "ball.ply"
-    _sphere_in_metres().export(path)  # 1,280 triangles
     monkeypatch.setattr(load_mod, "MAX_TRIANGLES", 1000)
-    with pytest.raises(MeshError, match=r"has 1,280 triangles, at most 1,000"):
-        load_mesh(path)
+    obj = tmp_path / "ball.obj"  # OBJ has no header: counted after reading
+    _sphere_in_metres().export(obj)  # 1,280 triangles
+    with pytest.raises(MeshError, match=r"ball.obj: has 1,280 triangles, at most 1,000"):
+        load_mesh(obj)
+    ply = tmp_path / "ball.ply"  # PLY declares its faces: refused before reading
+    _sphere_in_metres().export(ply)
+    with pytest.raises(MeshError, match=r"ball.ply: declares 1,280 triangles, at most 1,000"):
+        load_mesh(ply)
 
 
 def test_file_without_triangles_is_refused(tmp_path):
@@ -495,3 +499,27 @@ def test_resolve_mesh_takes_names_and_paths(tmp_path):
     path = tmp_path / "ball.stl"
     _sphere_in_metres().export(path)
     assert mesh_mod.resolve_mesh(str(path)).triangle_count() == 1280
+
+
+def test_header_promising_too_many_triangles_is_refused_before_reading(tmp_path):
+    import struct
+
+    path = tmp_path / "liar.stl"
+    # A binary STL header (80 bytes + count) claiming 50 million triangles, with one present.
+    path.write_bytes(b"\0" * 80 + struct.pack("<I", 50_000_000) + b"\0" * 50)
+    with pytest.raises(MeshError, match=r"liar.stl: declares 50,000,000 triangles, at most 3,000,000"):
+        load_mesh(path)
+    ply = tmp_path / "liar.ply"
+    ply.write_text("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                   "element face 4000000\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    with pytest.raises(MeshError, match=r"declares 4,000,000 triangles"):
+        load_mesh(ply)
+
+
+def test_declared_triangles_match_real_files(tmp_path):
+    ball = _sphere_in_metres()
+    for suffix in ("stl", "ply", "glb"):
+        path = tmp_path / f"ball.{suffix}"
+        ball.export(path)
+        assert load_mod._declared_triangles(path) == 1280, suffix
+    assert load_mod._declared_triangles(mesh_mod.CAR_PATH) == builtin_mesh("car").triangle_count()

@@ -63,6 +63,9 @@ def load_mesh_file(path: Path, paint_part: str | None = None) -> Mesh:
         positions non-finite, or ``paint_part`` matching nothing.
     """
     _check_file(path)
+    declared = _declared_triangles(path)
+    if declared is not None and declared > MAX_TRIANGLES:
+        raise MeshError(path, f"declares {declared:,} triangles, at most {MAX_TRIANGLES:,}")
     scene = _read_scene(path)
     parts = _scene_parts(scene, path)
     n_triangles = sum(len(p.faces) for p in parts)
@@ -119,6 +122,43 @@ def _check_file(path: Path) -> None:
         raise MeshError(path, f"{size:,} bytes, at most {MAX_FILE_BYTES:,}")
     if size == 0:
         raise MeshError(path, "is empty (0 bytes)")
+
+
+def _declared_triangles(path: Path) -> int | None:
+    """Triangle count a file's header promises, read before trimesh allocates for it (binary
+    STL, PLY, glTF / GLB); None where the format has no such header (OBJ, ASCII STL)."""
+    import json
+    import struct
+
+    suffix = path.suffix.lower()
+    with path.open("rb") as handle:
+        head = handle.read(1 << 16)
+    try:
+        if suffix == ".stl" and not head[:5].lower() == b"solid" and len(head) >= 84:
+            return int(struct.unpack_from("<I", head, 80)[0])
+        if suffix == ".ply":
+            header = head.split(b"end_header", 1)[0].decode("ascii", "replace")
+            faces = [line.split() for line in header.splitlines() if line.startswith("element face")]
+            return int(faces[0][2]) if faces else None
+        if suffix in (".gltf", ".glb"):
+            if suffix == ".glb":
+                length, _ = struct.unpack_from("<II", head, 12)
+                with path.open("rb") as handle:
+                    handle.seek(20)
+                    document = json.loads(handle.read(length))
+            else:
+                document = json.loads(path.read_bytes())
+            accessors = document.get("accessors", [])
+            total = 0
+            for mesh in document.get("meshes", []):
+                for primitive in mesh.get("primitives", []):
+                    index = primitive.get("indices", primitive.get("attributes", {}).get("POSITION"))
+                    if index is not None and primitive.get("mode", 4) == 4:  # 4 = TRIANGLES
+                        total += int(accessors[index]["count"]) // 3
+            return total
+    except (struct.error, ValueError, KeyError, IndexError, TypeError, UnicodeDecodeError):
+        return None  # a broken header: trimesh's reader gives the clearer error
+    return None
 
 
 def _read_scene(path: Path):
