@@ -72,7 +72,7 @@ MERGE_TOLERANCE_DEG = 0.05
 #: Merged samples that differ by more than this ΔE00 are a conflict. 0.1 is an instrument's
 #: short-term repeatability order (MA-T12: 0.02-0.1); above it the two readings are two colours.
 CONFLICT_DELTA_E = 0.1
-#: Samples whose specular coordinate p differ by less than this share one flop-curve node
+#: Samples within this span of specular coordinate p share one flop-curve node
 #: (0.02 in sqrt(theta_h/90) is ~2 deg at theta_h = 22.5, 0.3 deg at theta_h = 1).
 TREND_GROUP_DP = 0.02
 #: Weight of the secondary coordinate (theta_d or theta) in the residual metric: < 1 because
@@ -305,8 +305,13 @@ class _FlopCurve:
     def __init__(self, p: np.ndarray, y: np.ndarray):
         order = np.argsort(p, kind="stable")
         p, y = p[order], y[order]
-        # group consecutive p closer than TREND_GROUP_DP (chained), mean of each group
-        breaks = np.flatnonzero(np.diff(p) > TREND_GROUP_DP) + 1
+        # greedy groups no wider than TREND_GROUP_DP (not chained: dense data would otherwise
+        # collapse into one node), mean of each group
+        breaks, start = [], p[0]
+        for k in range(1, len(p)):
+            if p[k] - start > TREND_GROUP_DP:
+                breaks.append(k)
+                start = p[k]
         groups = np.split(np.arange(len(p)), breaks)
         self.nodes = np.array([p[g].mean() for g in groups])
         values = np.stack([y[g].mean(axis=0) for g in groups])
