@@ -1,0 +1,112 @@
+"""The renderer's own G-buffer: world position, shading normal and paint mask per pixel (issue 3).
+
+Rendered with the same camera, size and rasterisation (no MSAA) as
+:meth:`Renderer.render_linear`, so the reference evaluator
+(:func:`server.paint.reference.evaluate`) shades the very pixels the renderer shaded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from server.scene import SceneState
+
+from .compositor import layout_cells
+from .context import check_gl
+from .passes.base import frame_values, set_uniforms
+
+SHADER = "gbuffer.glsl"
+
+
+@dataclass(frozen=True)
+class RenderedGBuffer:
+    """Per pixel, top row first.
+
+    Attributes
+    ----------
+    position : ndarray (H, W, 3) float32
+        World position, metres (0 where nothing was drawn).
+    normal : ndarray (H, W, 3) float32
+        The unit normal the renderer shades with (0 where nothing was drawn).
+    painted : ndarray (H, W) float32
+        The mesh's paint weight, 0..1.
+    coverage : ndarray (H, W) bool
+        True where geometry was drawn.
+    eye : ndarray (3,) float64
+        Camera position, metres.
+    paint_index : ndarray (H, W) int
+        Which of ``state.paints`` the pixel shows (-1: background).
+    """
+
+    position: np.ndarray
+    normal: np.ndarray
+    painted: np.ndarray
+    coverage: np.ndarray
+    eye: np.ndarray
+    paint_index: np.ndarray
+
+    @property
+    def mask(self) -> np.ndarray:
+        """Pixels that show paint."""
+        return self.coverage & (self.painted > 0.5)
+
+    def for_reference(self, mask: np.ndarray | None = None):
+        """A :class:`server.paint.reference.GBuffer` of these pixels (``mask`` default :attr:`mask`)."""
+        from server.paint.reference import GBuffer
+
+        return GBuffer(position=self.position.astype(np.float64), normal=self.normal.astype(np.float64),
+                       mask=self.mask if mask is None else mask)
+
+
+def render_gbuffer(renderer, state: SceneState, size: tuple[int, int] | None = None) -> RenderedGBuffer:
+    """The G-buffer of ``state`` at ``size`` (default the still frame size), from ``renderer``'s
+    meshes and camera."""
+    from .renderer import frame_uniforms
+
+    ctx: moderngl.Context = renderer.ctx
+    size = size or renderer.frame_size(state, "still")
+    width, height = size
+    position = ctx.texture(size, 4, dtype="f4")
+    normal = ctx.texture(size, 4, dtype="f4")
+    depth = ctx.depth_renderbuffer(size)
+    fbo = ctx.framebuffer([position, normal], depth)
+    try:
+        fbo.use()
+        ctx.scissor = None
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+        ctx.depth_func = "<"
+        mesh = renderer.mesh(state.mesh)
+        program = renderer.programs.get(SHADER, {})
+        index = np.full((height, width), -1, dtype=np.int64)
+        cells = layout_cells(state.layout.kind, len(state.paints), width, height, state.layout.divider)
+        for cell in cells:
+            fbo.viewport = cell.viewport
+            ctx.scissor = cell.scissor
+            frame = frame_uniforms(state, cell.viewport[2] / max(cell.viewport[3], 1), mesh)
+            set_uniforms(program, frame_values(frame))
+            mesh.vao(program).render(moderngl.TRIANGLES)
+            x, y, w, h = cell.scissor
+            index[height - (y + h):height - y, x:x + w] = cell.paint_index
+        ctx.scissor = None
+        pos = np.frombuffer(position.read(), np.float32).reshape(height, width, 4)[::-1]
+        nrm = np.frombuffer(normal.read(), np.float32).reshape(height, width, 4)[::-1]
+        check_gl(ctx, "render_gbuffer")
+    finally:
+        fbo.release()
+        depth.release()
+        position.release()
+        normal.release()
+    coverage = pos[..., 3] > 0.5
+    return RenderedGBuffer(
+        position=np.ascontiguousarray(pos[..., :3]),
+        normal=np.ascontiguousarray(nrm[..., :3]),
+        painted=np.ascontiguousarray(nrm[..., 3]),
+        coverage=coverage,
+        eye=np.asarray(state.camera.eye(), dtype=np.float64),
+        paint_index=np.where(coverage, index, -1),
+    )

@@ -1,0 +1,39 @@
+// gbuffer.glsl: world position, the shading normal and the paint mask of each pixel, into float
+// targets, so the reference evaluator shades exactly the pixels the renderer shaded.
+// The normal is the one surface.glsl shades with: interpolated, normalised with the same
+// fallback, flipped on back faces.
+#include "common_math.glsl"
+
+#if defined VERTEX_SHADER
+invariant gl_Position;
+uniform mat4 u_view_proj;
+uniform vec3 u_eye;
+in vec3 in_position;
+in vec3 in_normal;
+in float in_painted;
+out vec3 v_position;
+out vec3 v_normal;
+out float v_painted;
+void main() {
+    v_position = in_position;
+    vec3 V = safe_normalize(u_eye - in_position, vec3(0.0, 0.0, 1.0));
+    v_normal = safe_normalize(in_normal, V);
+    v_painted = in_painted;
+    gl_Position = u_view_proj * vec4(in_position, 1.0);
+}
+
+#elif defined FRAGMENT_SHADER
+uniform vec3 u_eye;
+in vec3 v_position;
+in vec3 v_normal;
+in float v_painted;
+layout(location = 0) out vec4 f_position;  // xyz metres, w = 1 where drawn
+layout(location = 1) out vec4 f_normal;    // xyz unit normal, w = painted
+void main() {
+    vec3 V = safe_normalize(u_eye - v_position, vec3(0.0, 0.0, 1.0));
+    vec3 N = safe_normalize(v_normal, V);
+    if (!gl_FrontFacing) N = -N;
+    f_position = vec4(v_position, 1.0);
+    f_normal = vec4(N, clamp(v_painted, 0.0, 1.0));
+}
+#endif
