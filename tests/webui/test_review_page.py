@@ -167,9 +167,12 @@ def test_grid_shows_four_paints(page, live_server):
     for i, pid in enumerate(ids):
         region = np.zeros((h, w), dtype=bool)
         y0, x0 = (i // 2) * h // 2, (i % 2) * w // 2
-        region[y0 + 4 : y0 + h // 2 - 4, x0 + 4 : x0 + w // 2 - 4]= True
+        region[y0 + 4 : y0 + h // 2 - 4, x0 + 4 : x0 + w // 2 - 4] = True
         assert_shows(px, pid, region)
-    assert page.locator("#viewport-labels [data-label]").count() == 4 or page.locator("#compare-list li").count() == 4
+    assert page.locator("#compare-list li").count() == 4
+    # six pairs in the ΔE00 table, six standard geometries plus mean and max
+    page.wait_for_selector("table[data-table=compare] thead th:nth-child(7)")
+    assert page.locator("table[data-table=compare] thead th").count() == 1 + 6
 
 
 def test_snapshot_downloads_a_png_of_the_view_size(page, live_server):

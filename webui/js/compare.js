@@ -1,5 +1,5 @@
 // Comparison of 2-4 paints under one camera and light: the layout (single, wipe with a
-// draggable divider, grid), a label on each viewport, and the ΔE00 table from /api/compare.
+// draggable divider, grid) and the ΔE00 table from /api/compare.
 
 import { api } from './api.js';
 import { el, fmt } from './dom.js';
@@ -9,14 +9,6 @@ import { MAX_PAINTS, paintsForLayout } from './state.js';
 const JND_DELTA_E = 1.0;
 /** Divider keyboard step: 2 % of the width per arrow press. */
 const DIVIDER_KEY_STEP = 0.02;
-
-/** Where each paint's viewport sits, as fractions of the frame: [x, y] of its top-left. */
-export function viewportOrigins(layout, n) {
-  if (layout.kind === 'wipe') return [[0, 0], [layout.divider, 0]];
-  if (layout.kind === 'grid' && n === 4) return [[0, 0], [0.5, 0], [0, 0.5], [0.5, 0.5]];
-  if (layout.kind === 'grid') return [[0, 0], [0.5, 0]];
-  return [[0, 0]];
-}
 
 /**
  * Rows of the ΔE00 table from a /api/compare answer, one row per pair of paints:
@@ -56,7 +48,7 @@ export function compareRows(r) {
 
 export class Compare {
   /**
-   * @param {object} opts store, radios (NodeList), list (ol), hint (p), table (div), labels (div),
+   * @param {object} opts store, radios (NodeList), list (ol), hint (p), table (div),
    *   divider (div), stage (div), name(id) -> display name, onChange()
    */
   constructor(opts) {
@@ -116,21 +108,14 @@ export class Compare {
     this.renderLabels(s);
   }
 
+  /** The divider handle over the view. Labels are not drawn here: the server's compositor
+   *  writes each viewport's paint name into the frame, so snapshots carry them too. */
   renderLabels(s) {
-    const n = s.paints.length;
     this.divider.hidden = s.layout.kind !== 'wipe';
     if (s.layout.kind === 'wipe') {
       this.divider.style.left = `${100 * s.layout.divider}%`;
       this.divider.setAttribute('aria-valuenow', String(Math.round(100 * s.layout.divider)));
     }
-    if (s.layout.kind === 'single') { this.labels.replaceChildren(); return; }
-    const origins = viewportOrigins(s.layout, n);
-    this.labels.replaceChildren(...s.paints.map((id, i) => {
-      const [x, y] = origins[i];
-      const style = s.layout.kind === 'wipe' && i === 1
-        ? `right: 10px; top: 10px` : `left: calc(${100 * x}% + 10px); top: calc(${100 * y}% + 10px)`;
-      return el('span', { style, 'data-label': id }, `${String.fromCharCode(65 + this.ids.indexOf(id))} · ${this.name(id)}`);
-    }));
   }
 
   async loadTable() {
@@ -141,13 +126,16 @@ export class Compare {
       if (ids.join() !== this.ids.join()) return;
       const { geometries, rows } = compareRows(r);
       const letter = (id) => String.fromCharCode(65 + ids.indexOf(id));
+      // one row per geometry, one column per pair: six geometries stay readable in the panel
       this.table.replaceChildren(el('table', { 'data-table': 'compare' },
         el('caption', {}, 'ΔE00 between paints at the standard geometries'),
-        el('thead', {}, el('tr', {}, el('th', { scope: 'col' }, 'pair'), geometries.map((g) => el('th', { scope: 'col' }, g)), el('th', { scope: 'col' }, 'mean'), el('th', { scope: 'col' }, 'max'))),
-        el('tbody', {}, rows.map((row) => el('tr', {},
-          el('th', { scope: 'row', title: `${this.name(row.a)} vs ${this.name(row.b)}` }, `${letter(row.a)}–${letter(row.b)}`),
-          geometries.map((g) => el('td', { class: row.values[g] > JND_DELTA_E ? 'jnd-over' : '' }, fmt(row.values[g], 2))),
-          el('td', {}, fmt(row.mean, 2)), el('td', {}, fmt(row.max, 2)))))));
+        el('thead', {}, el('tr', {}, el('th', { scope: 'col' }, 'geometry'),
+          rows.map((row) => el('th', { scope: 'col', title: `${this.name(row.a)} vs ${this.name(row.b)}` }, `${letter(row.a)}–${letter(row.b)}`)))),
+        el('tbody', {},
+          geometries.map((g) => el('tr', {}, el('th', { scope: 'row' }, g),
+            rows.map((row) => el('td', { class: row.values[g] > JND_DELTA_E ? 'jnd-over' : '' }, fmt(row.values[g], 2))))),
+          el('tr', { class: 'summary' }, el('th', { scope: 'row' }, 'mean'), rows.map((row) => el('td', {}, fmt(row.mean, 2)))),
+          el('tr', { class: 'summary' }, el('th', { scope: 'row' }, 'max'), rows.map((row) => el('td', {}, fmt(row.max, 2)))))));
     } catch (err) {
       this.table.replaceChildren(el('p', { class: 'hint' }, `ΔE00 table unavailable: ${err.message}`));
     }

@@ -22,11 +22,12 @@ function measurementRows(paint) {
 
 function measurementTable(rows) {
   const shown = rows.slice(0, MAX_TABLE_ROWS);
+  const instruments = [...new Set(rows.map((r) => r.instrument))].join(', ');
   return el('div', { class: 'table-wrap' }, el('table', { 'data-table': 'measurement' },
-    el('caption', {}, 'Measurement (CIELAB)'),
-    el('thead', {}, el('tr', {}, ['instrument', 'i', 'geometry', 'L*', 'a*', 'b*'].map((h) => el('th', { scope: 'col' }, h)))),
+    el('caption', {}, `Measurement, CIELAB D65/10° — ${instruments}`),
+    el('thead', {}, el('tr', {}, ['incidence', 'geometry', 'L*', 'a*', 'b*'].map((h) => el('th', { scope: 'col' }, h)))),
     el('tbody', {}, shown.map((r) => el('tr', {},
-      el('td', {}, r.instrument), el('td', {}, fmt(r.incidence, 0)), el('td', {}, r.geom),
+      el('td', {}, `${fmt(r.incidence, 0)}°`), el('td', {}, r.geom),
       el('td', {}, fmt(r.L)), el('td', {}, fmt(r.a)), el('td', {}, fmt(r.b)))))),
   rows.length > shown.length ? el('p', { class: 'hint' }, `${rows.length - shown.length} more geometries not shown`) : null);
 }

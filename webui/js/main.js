@@ -64,7 +64,7 @@ function boot() {
   });
   compare = new Compare({
     store, radios: document.querySelectorAll('input[name="layout"]'), list: $('compare-list'), hint: $('compare-hint'),
-    table: $('compare-table'), labels: $('viewport-labels'), divider: $('wipe-divider'), stage: $('stage'),
+    table: $('compare-table'), divider: $('wipe-divider'), stage: $('stage'),
     name: (id) => catalog.name(id), onChange: () => catalog.render(),
   });
   const lights = new LightsPanel({

@@ -1,0 +1,105 @@
+"""The page's modules in the browser, against the server's own definitions: the frame header
+the page parses is the one server/api/frames.py packs; the share link round-trips; the state
+the page produces stays inside SceneState's ranges."""
+
+from __future__ import annotations
+
+import base64
+import json
+
+import numpy as np
+import pytest
+
+from server.api.frames import FrameHeader, encode_jpeg, pack_frame
+from server.scene import SceneState
+
+pytestmark = pytest.mark.browser
+
+
+@pytest.fixture()
+def module_page(page, live_server):
+    page.goto(live_server.url + "/")
+    page.wait_for_function("window.clearcoat !== undefined")
+    return page
+
+
+def test_frame_header_matches_the_servers_packing(module_page):
+    rgb = np.zeros((6, 10, 3), dtype=np.uint8)
+    rgb[..., 0] = 200
+    jpeg = encode_jpeg(rgb, 90)
+    header = FrameHeader(quality=1, frame_id=77, state_version=12, client_seq=34, width=10, height=6,
+                         render_ms=8.5, encode_ms=1.25, server_time_ms=1.7e12, jpeg_bytes=0)  # fmt: skip
+    message = base64.b64encode(pack_frame(header, jpeg)).decode()
+    parsed = module_page.evaluate(
+        """async (b64) => {
+             const { parseFrame } = await import('/js/frame.js');
+             const bytes = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+             const { header, jpeg } = parseFrame(bytes.buffer);
+             const bmp = await createImageBitmap(new Blob([jpeg], { type: 'image/jpeg' }));
+             return { header, jpegLength: jpeg.length, size: [bmp.width, bmp.height] };
+           }""",
+        message,
+    )
+    h = parsed["header"]
+    assert (h["frame_id"], h["state_version"], h["client_seq"], h["width"], h["height"]) == (77, 12, 34, 10, 6)
+    assert h["tier"] == "still" and h["render_ms"] == pytest.approx(8.5) and h["encode_ms"] == pytest.approx(1.25)
+    assert h["server_time_ms"] == pytest.approx(1.7e12)
+    assert parsed["jpegLength"] == len(jpeg) and parsed["size"] == [10, 6]
+
+
+def test_parse_frame_refuses_a_truncated_message(module_page):
+    jpeg = encode_jpeg(np.zeros((4, 4, 3), dtype=np.uint8), 80)
+    message = pack_frame(FrameHeader(0, 1, 1, 1, 4, 4, 1.0, 1.0, 0.0, 0), jpeg)[:-10]
+    error = module_page.evaluate(
+        """async (b64) => {
+             const { parseFrame } = await import('/js/frame.js');
+             try { parseFrame(Uint8Array.from(atob(b64), (c) => c.charCodeAt(0)).buffer); return null; }
+             catch (e) { return e.message; }
+           }""",
+        base64.b64encode(message).decode(),
+    )
+    assert error and "JPEG bytes" in error
+
+
+def test_share_link_round_trips_and_sanitises(module_page):
+    result = module_page.evaluate(
+        """async () => {
+             const s = await import('/js/state.js');
+             const st = s.defaultState();
+             st.paints = ['a', 'b']; st.layout = { kind: 'wipe', divider: 0.25 };
+             st.camera.azimuth_deg = 123.456; st.lights = [{ azimuth_deg: 10, elevation_deg: 20, irradiance: 0.5, cct_K: 3200 }];
+             const back = s.decodeHash(s.encodeHash(st));
+             const wild = s.sanitize({ paints: ['x', 'y', 'z'], layout: { kind: 'grid' },
+                                      camera: { elevation_deg: 500, fov_deg: -3, distance_m: NaN },
+                                      exposure_ev: 99, lights: [{ cct_K: 100, irradiance: -1 }] });
+             return { back, wild, garbage: s.decodeHash('#s=%%%') };
+           }"""
+    )
+    back = result["back"]
+    assert back["paints"] == ["a", "b"] and back["layout"] == {"kind": "wipe", "divider": 0.25}
+    assert back["camera"]["azimuth_deg"] == pytest.approx(123.456)
+    assert back["lights"][0]["cct_K"] == 3200
+    assert result["garbage"] is None
+    wild = result["wild"]
+    # a grid of three is not a SceneState: the page shows the first two
+    assert wild["paints"] == ["x", "y"] and wild["layout"]["kind"] == "grid"
+    # whatever a link holds, the page's state validates as a SceneState
+    SceneState.model_validate({k: v for k, v in wild.items() if k != "interacting"} | {"interacting": False})
+    assert json.dumps(wild["camera"]["elevation_deg"]) == "89.9" and wild["exposure_ev"] == 10
+
+
+def test_camera_arithmetic(module_page):
+    r = module_page.evaluate(
+        """async () => {
+             const c = await import('/js/camera.js');
+             const cam = { azimuth_deg: 0, elevation_deg: 0, distance_m: 5, target_m: [0, 0.6, 0], fov_deg: 40 };
+             return { o: c.orbit(cam, 190, 100), z: c.zoom(cam, 1e-6), p: c.pan(cam, 100, 0, 500) };
+           }"""
+    )
+    # azimuth wraps into [-180, 180); elevation stops below the pole; zoom stops at the near limit
+    assert r["o"]["azimuth_deg"] == pytest.approx(-170.0) and r["o"]["elevation_deg"] == 89
+    assert r["z"]["distance_m"] == pytest.approx(0.25)
+    # viewed from the front (+Z), dragging right moves the target toward -X by the pixel's size
+    # at the target: 100 px of a 500 px view spanning 2 * 5 * tan(20 deg) m
+    expected = 100 * 2 * 5 * np.tan(np.radians(20)) / 500
+    assert r["p"]["target_m"][0] == pytest.approx(-expected) and r["p"]["target_m"][2] == pytest.approx(0.0)
