@@ -40,6 +40,14 @@ class Settings(BaseSettings):
     max_frames_in_flight: int = Field(2, ge=1, le=8, description="unacknowledged frames per stream")
     encoder_threads: int = Field(2, ge=1, le=32, description="JPEG encoder pool (the GL thread never encodes)")
     snapshot_max_side_px: int = Field(4096, ge=16, le=4096, description="largest snapshot.png side")
+    snapshot_max_pixels: int = Field(
+        3840 * 2160, ge=256, description="largest snapshot.png area: 4K UHD; a still this size takes seconds on llvmpipe"
+    )
+    max_frame_pixels: int = Field(
+        2560 * 1600,
+        ge=256,
+        description="largest streamed frame (viewport x devicePixelRatio squared); one huge session would slow all",
+    )
     swatch_size_px: int = Field(128, ge=16, le=1024, description="side of the square paint swatch")
 
     # input limits

@@ -41,11 +41,19 @@ def serve(settings, log_level: str = "info") -> None:
     from server.api.app import create_app
 
     app = create_app(settings)
-    # per-message deflate off: on JPEG it costs as much CPU as the encode and saves nothing (DESIGN 6)
-    uvicorn.run(
-        app, host=settings.host, port=settings.port, log_level=log_level,
-        ws_per_message_deflate=False, ws_max_size=settings.max_ws_message_bytes,
-    )  # fmt: skip
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level=log_level, **uvicorn_options(settings))
+
+
+def uvicorn_options(settings) -> dict:
+    """The uvicorn options the frame socket needs (tests run their server with the same)."""
+    return {
+        # per-message deflate off: on JPEG it costs as much CPU as the encode and saves nothing (DESIGN 6)
+        "ws_per_message_deflate": False,
+        # frames of a message up to 4x the cap reach the handler, which answers with an error
+        # naming the limit; beyond that the protocol layer closes the socket (1009) before
+        # buffering it
+        "ws_max_size": 4 * settings.max_ws_message_bytes,
+    }
 
 
 def run(args: argparse.Namespace) -> int:

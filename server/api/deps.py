@@ -41,6 +41,14 @@ class Services:
             errors.append(("mesh", f"no mesh '{state.mesh}' (GET /api/meshes lists them)"))
         if not self.assets.exists("environment", state.environment):
             errors.append(("environment", f"no environment '{state.environment}' (GET /api/environments lists them)"))
+        vp = state.viewport
+        pixels = vp.width_px * vp.height_px * vp.device_pixel_ratio**2
+        if pixels > self.settings.max_frame_pixels:
+            errors.append((
+                "viewport",
+                f"{vp.width_px}x{vp.height_px} at devicePixelRatio {vp.device_pixel_ratio:g} is {pixels:.0f} pixels, "
+                f"at most {self.settings.max_frame_pixels} (max_frame_pixels); lower the ratio",
+            ))  # fmt: skip
         if errors:
             raise StateError(errors)
         return state

@@ -90,19 +90,46 @@ class ServerProcess:
             time.sleep(0.2)
         raise RuntimeError("server did not answer /healthz")
 
+    def pids(self) -> list[int]:
+        """The server and its descendants (the render process), from /proc/<pid>/task/*/children."""
+        out, todo = [], [self.proc.pid]
+        while todo:
+            pid = todo.pop()
+            out.append(pid)
+            for task in Path(f"/proc/{pid}/task").glob("*"):
+                try:
+                    todo.extend(int(c) for c in (task / "children").read_text().split())
+                except OSError:
+                    pass
+        return out
+
     def cpu_s(self) -> float:
-        """User + system CPU seconds of the server process (all its threads)."""
-        fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / CLK_TCK
+        """User + system CPU seconds of the server and its render process (all threads)."""
+        total = 0.0
+        for pid in self.pids():
+            try:
+                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            total += (int(fields[11]) + int(fields[12])) / CLK_TCK
+        return total
 
     def rss_mb(self) -> tuple[float, float]:
-        """(current, peak) resident set size in MiB."""
-        values = {}
-        for line in Path(f"/proc/{self.proc.pid}/status").read_text().splitlines():
-            key, _, rest = line.partition(":")
-            if key in ("VmRSS", "VmHWM"):
-                values[key] = int(rest.split()[0]) / 1024.0
-        return values["VmRSS"], values["VmHWM"]
+        """(current, peak) resident set size in MiB, summed over the server and its render process
+        (shared pages are counted in each, so this is an upper bound)."""
+        now = peak = 0.0
+        for pid in self.pids():
+            try:
+                lines = Path(f"/proc/{pid}/status").read_text().splitlines()
+            except OSError:
+                continue
+            for line in lines:
+                key, _, rest = line.partition(":")
+                if key == "VmRSS":
+                    now += int(rest.split()[0]) / 1024.0
+                elif key == "VmHWM":
+                    peak += int(rest.split()[0]) / 1024.0
+        return now, peak
 
     def stop(self) -> None:
         self.proc.terminate()
@@ -125,6 +152,7 @@ class Client:
         self.latencies_ms: list[float] = []
         self.frame_bytes: list[int] = []
         self.frames = 0
+        self.render_ms: list[float] = []
         self.still_ms: float | None = None
 
     async def run(self, duration_s: float, start_at: float) -> None:
@@ -159,6 +187,7 @@ class Client:
                         self.frames += 1
                         self.frame_bytes.append(size)
                         self.latencies_ms.append((time.perf_counter() - self.sent_at[header.client_seq]) * 1e3)
+                        self.render_ms.append(header.render_ms)
                     return False
                 last_seq = orbit.result()
                 if header.quality == 1 and header.client_seq == last_seq:
@@ -197,6 +226,7 @@ class Client:
             "latency_p50_ms": float(np.percentile(lat, 50)),
             "latency_p95_ms": float(np.percentile(lat, 95)),
             "bytes_per_frame": float(np.mean(self.frame_bytes)) if self.frame_bytes else None,
+            "render_ms_p50": float(np.median(self.render_ms)) if self.render_ms else None,
             "still_after_last_input_ms": self.still_ms,
         }
 
@@ -228,7 +258,9 @@ async def _run_clients(server: ServerProcess, n: int, duration_s: float, state: 
         "per_client": per_client,
         "fps_min": min(fps),
         "fps_max": max(fps),
+        "fps_total": sum(fps),
         "fairness_min_over_max": min(fps) / max(fps) if max(fps) > 0 else 0.0,
+        "load_average_1min": os.getloadavg()[0],
         "server_cpu_cores": (cpu1 - cpu0) / (t1 - t0),
         "server_rss_peak_mb": rss_peak[0],
     }
@@ -263,6 +295,7 @@ def run(args: argparse.Namespace) -> int:
     width, height = (int(v) for v in args.size.lower().split("x"))
     state = {"paints": [args.paint], "mesh": args.mesh, "viewport": {"width_px": width, "height_px": height, "device_pixel_ratio": 1.0}}
     host = machine()
+    host["load_average_1min_at_start"] = os.getloadavg()[0]
     print(f"machine: {host['cpu']}, {host['cores']} cores, GL: {host['gl_renderer']}")
     server = ServerProcess(args.server_arg)
     results = []
@@ -272,12 +305,13 @@ def run(args: argparse.Namespace) -> int:
             result = asyncio.run(_run_clients(server, n, args.duration, state))
             results.append(result)
             print(f"\nN = {n}: server CPU {result['server_cpu_cores']:.2f} cores, RSS peak {result['server_rss_peak_mb']:.0f} MiB, "
-                  f"slowest/fastest {result['fairness_min_over_max']:.2f}")  # fmt: skip
-            print(f"{'client':>6} {'fps':>6} {'lat p50 ms':>10} {'lat p95 ms':>10} {'kB/frame':>9} {'still ms':>9}")
+                  f"{result['fps_total']:.1f} frames/s in all, slowest/fastest {result['fairness_min_over_max']:.2f}, "
+                  f"load average {result['load_average_1min']:.1f}")  # fmt: skip
+            print(f"{'client':>6} {'fps':>6} {'lat p50 ms':>10} {'lat p95 ms':>10} {'kB/frame':>9} {'render ms':>9} {'still ms':>9}")
             for c in result["per_client"]:
                 kb = c["bytes_per_frame"] / 1024 if c["bytes_per_frame"] else None
                 print(f"{c['client']:>6} {c['fps']:>6.1f} {_fmt(c['latency_p50_ms'], '10.1f')} {_fmt(c['latency_p95_ms'], '10.1f')} "
-                      f"{_fmt(kb, '9.1f')} {_fmt(c['still_after_last_input_ms'], '9.0f')}")  # fmt: skip
+                      f"{_fmt(kb, '9.1f')} {_fmt(c['render_ms_p50'], '9.1f')} {_fmt(c['still_after_last_input_ms'], '9.0f')}")  # fmt: skip
     finally:
         _, hwm = server.rss_mb() if server.proc.poll() is None else (0.0, 0.0)
         server.stop()

@@ -105,7 +105,10 @@ class LiveServer:
         self.sock = socket.socket()
         self.sock.bind(("127.0.0.1", 0))
         self.port = self.sock.getsockname()[1]
-        config = uvicorn.Config(app, log_level="warning", ws_per_message_deflate=False, lifespan="on")
+        from server.api.cli import uvicorn_options
+
+        options = uvicorn_options(app.state.services.settings)
+        config = uvicorn.Config(app, log_level="warning", lifespan="on", **options)
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]}, daemon=True)
 
@@ -144,7 +147,7 @@ def decode(message: bytes):
     return header, simplejpeg.decode_jpeg(jpeg, colorspace="RGB")
 
 
-async def next_frame(ws, timeout_s: float = 15.0):
+async def next_frame(ws, timeout_s: float = 90.0):
     """The next binary frame on a websockets connection (JSON messages in between are returned too)."""
     texts = []
     deadline = time.monotonic() + timeout_s

@@ -109,6 +109,7 @@ def test_session_lifecycle(client):
         ({"viewport": {"width_px": 99999}}, "viewport.width_px"),
         ({"lights": [{"azimuth_deg": 0}]}, "lights[0].elevation_deg"),
         ({"wobble": 1}, "wobble"),
+        ({"viewport": {"width_px": 4096, "height_px": 4096}}, "viewport"),  # over max_frame_pixels
     ],
 )
 def test_bad_state_names_field(client, patch, field):
@@ -158,6 +159,8 @@ def test_snapshot_size_colour_and_cap(client):
     assert Image.open(io.BytesIO(r.content)).size == (FRAME_W, FRAME_H)
     r = client.get(f"/api/sessions/{sid}/snapshot.png", params={"width": 10000, "height": 64})
     assert r.status_code == 422 and fields(r) == ["width"]
+    r = client.get(f"/api/sessions/{sid}/snapshot.png", params={"width": 4096, "height": 4096})
+    assert r.status_code == 422 and "snapshot_max_pixels" in r.json()["detail"][0]["reason"]
     r = client.get(f"/api/sessions/{sid}/snapshot.png", params={"width": 0})
     assert r.status_code == 422 and fields(r) == ["width"]
 

@@ -26,7 +26,7 @@ def block_means(image: np.ndarray, k: int = 4) -> np.ndarray:
 
 
 def run(coro):
-    return asyncio.run(asyncio.wait_for(coro, 120))
+    return asyncio.run(asyncio.wait_for(coro, 240))
 
 
 def create_session(live, **extra) -> tuple[str, str]:

@@ -120,6 +120,8 @@ async def snapshot(
     w = width or round(state.viewport.width_px * state.viewport.device_pixel_ratio)
     h = height or round(state.viewport.height_px * state.viewport.device_pixel_ratio)
     errors = [(name, f"{value} px, at most {cap} (snapshot_max_side_px)") for name, value in (("width", w), ("height", h)) if value > cap]
+    if not errors and w * h > services.settings.snapshot_max_pixels:
+        errors = [("width", f"{w}x{h} is {w * h} pixels, at most {services.settings.snapshot_max_pixels} (snapshot_max_pixels)")]
     if errors:
         raise ApiError(422, errors)
     shot = state.model_copy(update={"viewport": Viewport(width_px=w, height_px=h, device_pixel_ratio=1.0), "quality": "still", "interacting": False})
