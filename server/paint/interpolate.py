@@ -28,8 +28,8 @@ on theta_d (or theta), which one incidence does not even see. The model is there
   Wendland's compactly supported C2 radial function (Wendland 1995,
   ``phi(r) = (1 - r)_+^4 (4 r + 1)``), positive definite in 2-D, so the fit is exact at every
   sample and the linear system is well conditioned. The metric is anisotropic:
-  ``r = |(dp, S_WEIGHT * ds)| / SUPPORT``, so a correction reaches twice as far along theta_d as
-  along theta_h. Being compact, ``W`` returns to exactly 0 away from the data: where only one
+  ``r = |(dp, S_WEIGHT * ds)| / SUPPORT``, so a correction reaches four times as far along
+  theta_d as along theta_h (the weight was chosen against the truth BRDFs of the catalog). Being compact, ``W`` returns to exactly 0 away from the data: where only one
   incidence was measured, the colour away from it along theta_d is the flop curve's, the
   conservative extrapolation.
 * The clip to each channel's measured range ``[y_min, y_max]`` guarantees no overshoot anywhere
@@ -76,10 +76,14 @@ CONFLICT_DELTA_E = 0.1
 #: (0.02 in sqrt(theta_h/90) is ~2 deg at theta_h = 22.5, 0.3 deg at theta_h = 1).
 TREND_GROUP_DP = 0.02
 #: Weight of the secondary coordinate (theta_d or theta) in the residual metric: < 1 because
-#: colour changes more slowly along it than along the specular distance.
-S_WEIGHT = 0.5
+#: colour changes more slowly along it than along the specular distance. Chosen against the
+#: truth BRDFs of six built-in paints (3000 random hemisphere geometries, the measured range
+#: theta, theta_i <= 70 deg): mean ΔE00 0.89 / 0.94 / 1.08 for weights 0.25 / 0.5 / 1 (support
+#: 0.35); 3.7 / 4.0 / 4.6 beyond 70 deg. The support mattered less (0.2 / 0.35 / 0.6: 0.90 / 0.89 /
+#: 0.89 inside).
+S_WEIGHT = 0.25
 #: Support radius of the Wendland residual in the weighted metric. 0.35 spans the gap between
-#: the two incidences of an MA-T12 (15 and 45 deg: 0.17 in theta_d/90, 0.08 weighted) several
+#: the two incidences of an MA-T12 (15 and 45 deg: 0.17 in theta_d/90, 0.04 weighted) many
 #: times, so residuals between measured rows are interpolated, not dropped to the flop curve.
 SUPPORT = 0.35
 #: Beyond this many samples the dense residual solve (n^2 memory, n^3 time: 2000 is ~1 s on

@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 from server.paint import colorimetry as C
-from server.paint.geometry import inplane_angles
+from server.paint.geometry import angles_from_vectors, inplane_angles
+from server.paint.schema import load_paint
 from server.paint.interpolate import CONFLICT_DELTA_E, MAX_DENSE_SAMPLES, MeasurementModel, ThetaAlphaModel
 from tests.paint import synthetic as S
+from tests.paint.conftest import CATALOG_FILES
 
 MODELS = [MeasurementModel, ThetaAlphaModel]
 IDS = ["syn-silver-mat12", "syn-red-astm3", "syn-shift-mat6", "syn-gloss-gonio"]
@@ -178,3 +180,31 @@ def test_dense_goniometer_many_samples_stays_exact_and_fast():
     rgb = m.reflectance(m.samples.theta_h, m.samples.theta_d)
     np.testing.assert_allclose(rgb, m.samples.rgb, rtol=1e-6, atol=1e-9)
     assert np.all(np.isfinite(m.reflectance(*full_grid(m, 33))))
+
+
+@pytest.mark.parametrize("path", CATALOG_FILES, ids=[p.stem for p in CATALOG_FILES])
+def test_builtin_paints_follow_their_truth_brdf_where_measured(path):
+    """3-D truth, out of plane included: random light and view directions with theta and
+    theta_i within the goniometer's 70 deg. The (theta_h, theta_d) model ignores phi_d and only
+    knows the sampled geometries, so this is a bound on the whole approach, not on interpolation
+    alone (measured worst on the catalog: mean 1.5)."""
+    catalog = pytest.importorskip("server.paint.catalog")
+    paint = load_paint(path)
+    truth = catalog.truth_for(paint)
+    if truth is None:
+        pytest.skip("no truth BRDF behind this paint")
+    rng = np.random.default_rng(11)
+
+    def hemisphere(n):
+        z = rng.uniform(np.cos(np.radians(70.0)), 1.0, n)
+        phi = rng.uniform(0.0, 2.0 * np.pi, n)
+        r = np.sqrt(1.0 - z * z)
+        return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=-1)
+
+    V, L = hemisphere(1500), hemisphere(1500)
+    N = np.broadcast_to([0.0, 0.0, 1.0], V.shape)
+    ang = angles_from_vectors(N, V, L)
+    reference = C.linear_rgb_to_lab(C.gamut_map(truth.reflectance(N, V, L)))
+    model = MeasurementModel.from_paint(paint)
+    dE = C.delta_E_2000(C.linear_rgb_to_lab(model.reflectance(ang.theta_h, ang.theta_d)), reference)
+    assert np.all(np.isfinite(dE)) and dE.mean() < 2.0
