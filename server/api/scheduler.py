@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from server.api.gl_worker import WorkerDied
 from server.api.frames import QUALITY_FLAGS, FrameHeader, encode_jpeg, pack_frame
 from server.api.metrics import Metrics
 from server.api.sessions import FrameJob, Session
@@ -250,6 +251,16 @@ class GLThread:
             task()
         self._release_renderer()
 
+    def _with_renderer(self, fn: Callable[[Any], Any]) -> Any:
+        """``fn(renderer)``; if the render process died under it, once more on a fresh one."""
+        try:
+            return fn(self._renderer_now())
+        except WorkerDied:
+            self._drop_dead_renderer()
+            return fn(self._renderer_now())
+        finally:
+            self._drop_dead_renderer()
+
     def _drop_dead_renderer(self) -> None:
         """A renderer in a process that died is rebuilt on the next frame (``gl_worker.py``)."""
         if self._renderer is not None and getattr(self._renderer, "dead", False):
@@ -260,10 +271,9 @@ class GLThread:
         if not future.set_running_or_notify_cancel():
             return
         try:
-            future.set_result(fn(self._renderer_now()))
+            future.set_result(self._with_renderer(fn))
         except BaseException as exc:  # handed to the caller, never kills the GL thread
             future.set_exception(exc)
-            self._drop_dead_renderer()
 
     def _interactive_state(self, renderer: Any, state: SceneState) -> SceneState:
         """Honour ``interactive_scale`` with a renderer that has its own fixed scale.
@@ -296,10 +306,10 @@ class GLThread:
 
     def _render_frame(self, job: FrameJob, session: Session) -> None:
         try:
-            rgb, render_s = self._timed_render(self._renderer_now(), self._resolve(job.state), job.tier)
+            state = self._resolve(job.state)
+            rgb, render_s = self._with_renderer(lambda renderer: self._timed_render(renderer, state, job.tier))
         except Exception as exc:
             log.exception("render failed for session %s", job.session_id)
-            self._drop_dead_renderer()
             session.release_frame(job.frame_id)
             job.sink.deliver(json.dumps({"type": "error", "field": "(render)", "reason": f"{type(exc).__name__}: {exc}"}))
             return

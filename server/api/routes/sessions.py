@@ -125,6 +125,9 @@ async def snapshot(
     if errors:
         raise ApiError(422, errors)
     shot = state.model_copy(update={"viewport": Viewport(width_px=w, height_px=h, device_pixel_ratio=1.0), "quality": "still", "interacting": False})
-    rgb = await asyncio.wrap_future(services.gl.render_image(shot, "still"))
+    try:
+        rgb = await asyncio.wrap_future(services.gl.render_image(shot, "still"))
+    except Exception as exc:  # the renderer refused this state: say why, keep serving
+        raise ApiError(500, "(render)", f"{type(exc).__name__}: {exc}") from None
     png = await asyncio.wrap_future(services.gl.encode(lambda: encode_png(rgb)))
     return Response(png, media_type="image/png", headers={"Content-Disposition": f'inline; filename="clearcoat-{session_id}.png"'})
