@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
+from .context import park_framebuffer
 from .passes.display import DisplayPass
 from .passes.label import LabelPass
 from .passes.shader import ProgramCache
@@ -107,6 +108,7 @@ class Compositor:
         if targets is None:
             # a session resizing keeps one or two sizes alive, not every size it passed through
             if len(self._targets) >= 4:
+                park_framebuffer(self.ctx)
                 self._targets.pop(next(iter(self._targets))).release()
             targets = self._targets[key] = Targets(self.ctx, size, samples)
         return targets
@@ -159,6 +161,7 @@ class Compositor:
         return np.frombuffer(data, np.float16).reshape(height, width, 4)[::-1].astype(np.float32)
 
     def release(self) -> None:
+        park_framebuffer(self.ctx)
         for targets in self._targets.values():
             targets.release()
         self._targets.clear()

@@ -73,3 +73,9 @@ def check_gl(ctx: moderngl.Context, where: str) -> None:
 def renderer_name(ctx: moderngl.Context) -> str:
     """GL_RENDERER string, e.g. 'llvmpipe (LLVM 15.0.6, 256 bits)'."""
     return str(ctx.info.get("GL_RENDERER", "unknown"))
+
+
+def park_framebuffer(ctx: moderngl.Context) -> None:
+    """Bind framebuffer 0 before releasing the bound one: moderngl restores "the current
+    framebuffer" after creating the next one, and a deleted name there is GL_INVALID_OPERATION."""
+    ctx.detect_framebuffer(0).use()

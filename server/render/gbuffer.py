@@ -15,7 +15,7 @@ import numpy as np
 from server.scene import SceneState
 
 from .compositor import layout_cells
-from .context import check_gl
+from .context import check_gl, park_framebuffer
 from .passes.base import frame_values, set_uniforms
 
 SHADER = "gbuffer.glsl"
@@ -73,34 +73,31 @@ def render_gbuffer(renderer, state: SceneState, size: tuple[int, int] | None = N
     normal = ctx.texture(size, 4, dtype="f4")
     depth = ctx.depth_renderbuffer(size)
     fbo = ctx.framebuffer([position, normal], depth)
-    try:
-        fbo.use()
-        ctx.scissor = None
-        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
-        ctx.depth_func = "<"
-        mesh = renderer.mesh(state.mesh)
-        program = renderer.programs.get(SHADER, {})
-        index = np.full((height, width), -1, dtype=np.int64)
-        cells = layout_cells(state.layout.kind, len(state.paints), width, height, state.layout.divider)
-        for cell in cells:
-            fbo.viewport = cell.viewport
-            ctx.scissor = cell.scissor
-            frame = frame_uniforms(state, cell.viewport[2] / max(cell.viewport[3], 1), mesh)
-            set_uniforms(program, frame_values(frame))
-            mesh.vao(program).render(moderngl.TRIANGLES)
-            x, y, w, h = cell.scissor
-            index[height - (y + h):height - y, x:x + w] = cell.paint_index
-        ctx.scissor = None
-        pos = np.frombuffer(position.read(), np.float32).reshape(height, width, 4)[::-1]
-        nrm = np.frombuffer(normal.read(), np.float32).reshape(height, width, 4)[::-1]
-        check_gl(ctx, "render_gbuffer")
-    finally:
-        fbo.release()
-        depth.release()
-        position.release()
-        normal.release()
+    fbo.use()
+    ctx.scissor = None
+    fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+    ctx.enable(moderngl.DEPTH_TEST)
+    ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+    ctx.depth_func = "<"
+    mesh = renderer.mesh(state.mesh)
+    program = renderer.programs.get(SHADER, {})
+    index = np.full((height, width), -1, dtype=np.int64)
+    cells = layout_cells(state.layout.kind, len(state.paints), width, height, state.layout.divider)
+    for cell in cells:
+        fbo.viewport = cell.viewport
+        ctx.scissor = cell.scissor
+        frame = frame_uniforms(state, cell.viewport[2] / max(cell.viewport[3], 1), mesh)
+        set_uniforms(program, frame_values(frame))
+        mesh.vao(program).render(moderngl.TRIANGLES)
+        x, y, w, h = cell.scissor
+        index[height - (y + h):height - y, x:x + w] = cell.paint_index
+    ctx.scissor = None
+    pos = np.frombuffer(position.read(), np.float32).reshape(height, width, 4)[::-1]
+    nrm = np.frombuffer(normal.read(), np.float32).reshape(height, width, 4)[::-1]
+    check_gl(ctx, "render_gbuffer")
+    park_framebuffer(ctx)
+    for obj in (fbo, depth, position, normal):
+        obj.release()
     coverage = pos[..., 3] > 0.5
     return RenderedGBuffer(
         position=np.ascontiguousarray(pos[..., :3]),

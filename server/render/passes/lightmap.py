@@ -17,6 +17,7 @@ from collections import OrderedDict
 
 import moderngl
 
+from ..context import park_framebuffer
 from .base import FrameUniforms, bind_textures, frame_values, paint_values, set_uniforms
 from .resources import EnvironmentGPU, PaintGPU
 from .shader import ProgramCache
@@ -69,7 +70,7 @@ class LightMapPass:
         self._cache[key] = (texture, fbo)
         while len(self._cache) > CACHE_ENTRIES:
             _, (old_texture, old_fbo) = self._cache.popitem(last=False)
-            old_fbo.release()
+            old_fbo.release()  # never the bound one: _bake rebinds the caller's framebuffer
             old_texture.release()
         return texture
 
@@ -92,12 +93,13 @@ class LightMapPass:
         vao = self.ctx.vertex_array(program, [])
         vao.render(moderngl.TRIANGLES, vertices=3)
         vao.release()
-        previous.use()
+        previous.use() if previous is not None else park_framebuffer(self.ctx)
         self.ctx.scissor = scissor
         self.ctx.enable(moderngl.DEPTH_TEST)  # the surface draw that asked for the map needs it back
         self.rebakes += 1
 
     def release(self) -> None:
+        park_framebuffer(self.ctx)
         for texture, fbo in self._cache.values():
             fbo.release()
             texture.release()

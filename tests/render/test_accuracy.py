@@ -1,0 +1,79 @@
+"""Each render path against the reference evaluator on the renderer's own G-buffer (issue 3).
+
+Flakes and orange peel are off (lod 'no-peel': the reference has neither); the environment is
+the showroom at each paint's DOI blur. Display-referred ΔE00 over the painted pixels, both sides
+through colorimetry.display_encode in float (no 8-bit quantisation in the comparison).
+Tolerances: single-pass explicit mean <= 0.5, p95 <= 1.0 (half a JND on average);
+multi-pass against single-pass mean <= 0.3; spheremap and vertex are printed and held only to a
+loose bound (mean <= 3), as their error is the point of measuring them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from server.paint import colorimetry, environment, reference
+from server.paint.interpolate import MeasurementModel
+from server.render.gbuffer import render_gbuffer
+from server.scene import SceneState, Viewport
+
+from .imagecheck import assert_delta_E
+
+SIZE = (200, 150)
+#: four built-in paints: a flaked metallic, a solid, a colour-shift (MERL fit) and a silver
+PAINTS = ("blue-metallic", "red-solid", "merl-colour-shift", "silver-metallic")
+CAMERAS = {
+    "sphere": {"distance_m": 2.4, "target_m": (0.0, 0.5, 0.0), "azimuth_deg": 30.0, "elevation_deg": 15.0},
+    "car": {"distance_m": 6.5, "target_m": (0.0, 0.6, 0.0), "azimuth_deg": 35.0, "elevation_deg": 12.0},
+}
+
+
+def _state(paint: str, mesh: str, passes: str = "single", light_mode: str = "explicit") -> SceneState:
+    return SceneState(paints=[paint], mesh=mesh, camera=CAMERAS[mesh], viewport=Viewport(width_px=SIZE[0], height_px=SIZE[1]),
+                      passes=passes, light_mode=light_mode, lod="no-peel")
+
+
+def _display(linear: np.ndarray) -> np.ndarray:
+    return colorimetry.display_encode(linear[..., :3])
+
+
+@pytest.mark.parametrize("mesh", ["sphere", "car"])
+@pytest.mark.parametrize("paint_id", PAINTS)
+def test_paths_against_reference(renderer, mesh, paint_id):
+    paint = renderer.paint_file(paint_id)
+    single_state = _state(paint_id, mesh)
+    gbuffer = render_gbuffer(renderer, single_state, size=SIZE)
+    mask = gbuffer.mask
+    assert mask.sum() > 500, "the paint should cover a good part of the frame"
+    expected_linear = reference.evaluate(gbuffer.for_reference(), MeasurementModel.from_paint(paint), single_state.lights,
+                                         eye=gbuffer.eye, paint=paint, environment=environment.load_environment("showroom"))
+    expected = colorimetry.display_encode(expected_linear)
+
+    single = _display(renderer.render_linear(single_state, size=SIZE))
+    stats = assert_delta_E(f"{mesh}-{paint_id}-single-explicit", single, expected, mask, mean_max=0.5, p95_max=1.0)
+    print(f"\n{mesh} {paint_id} single/explicit vs reference: {stats.as_dict()}")
+
+    multi = _display(renderer.render_linear(_state(paint_id, mesh, passes="multi"), size=SIZE))
+    stats = assert_delta_E(f"{mesh}-{paint_id}-multi-vs-single", multi, single, mask, mean_max=0.3)
+    print(f"{mesh} {paint_id} multi vs single: {stats.as_dict()}")
+
+    for light_mode in ("vertex", "spheremap"):
+        approx = _display(renderer.render_linear(_state(paint_id, mesh, light_mode=light_mode), size=SIZE))
+        stats = assert_delta_E(f"{mesh}-{paint_id}-{light_mode}", approx, expected, mask, mean_max=3.0)
+        print(f"{mesh} {paint_id} single/{light_mode} vs reference: {stats.as_dict()}")
+
+
+def test_display_frame_matches_linear_frame(renderer):
+    """The GLSL display transform mirrors colorimetry.display_encode: the 8-bit frame equals the
+    float display of the linear frame to within rounding (1 code value, ΔE00 well below 0.5)."""
+    state = _state("candy-red", "sphere")
+    frame = renderer.render(state, quality="still", labels=False)
+    # still frames are antialiased: compare on the interactive path's geometry, not MSAA edges
+    state_1x = state.model_copy(update={"viewport": Viewport(width_px=SIZE[0] * 2, height_px=SIZE[1] * 2)})
+    frame = renderer.render(state_1x, quality="interactive", labels=False)
+    linear = renderer.render_linear(state, size=SIZE)
+    expected = np.round(_display(linear) * 255.0)
+    diff = np.abs(frame.astype(np.float64) - expected)
+    assert frame.shape == (SIZE[1], SIZE[0], 3)
+    assert diff.max() <= 1.0, f"display pass differs from colorimetry.display_encode by {diff.max()} code values"
