@@ -60,11 +60,7 @@ def merge_state(current: SceneState, partial: Any) -> SceneState:
     try:
         return SceneState.model_validate(merged)
     except ValidationError as exc:
-        return _raise_state_errors(exc)
-
-
-def _raise_state_errors(exc: ValidationError) -> SceneState:
-    raise StateError(errors_from_validation(exc)) from None
+        raise StateError(errors_from_validation(exc)) from None
 
 
 class StreamSink(Protocol):

@@ -53,13 +53,14 @@ def test_first_frame_is_a_jpeg_of_the_viewport(live):
     _, url = create_session(live)
 
     async def go():
-        async with websockets.connect(url, compression=None) as ws:
+        async with websockets.connect(url) as ws:  # the client offers permessage-deflate...
             hello = json.loads(await ws.recv())
             assert hello["type"] == "hello" and hello["max_frames_in_flight"] == 2
             header, image, _ = await next_frame(ws)
             assert header.quality == 1 and (header.width, header.height) == (FRAME_W, FRAME_H)
             assert image.shape == (FRAME_H, FRAME_W, 3) and header.render_ms > 0 and header.encode_ms > 0
-            assert ws.response.headers.get("sec-websocket-extensions") is None  # no per-message deflate
+            assert ws.request.headers.get("sec-websocket-extensions", "").startswith("permessage-deflate")
+            assert ws.response.headers.get("sec-websocket-extensions") is None  # ...and the server declines it
 
     run(go())
 
