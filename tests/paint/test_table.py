@@ -191,3 +191,20 @@ def test_lookup_matches_gl_sampling(synthetic):
     # GPUs quantise the bilinear weights (8 bits is common): allow that, in ΔE00
     dE = C.delta_E_2000(C.linear_rgb_to_lab(gpu), C.linear_rgb_to_lab(cpu))
     assert np.max(dE) < 0.2
+
+
+def test_out_of_gamut_and_specular_paint_reproduces_its_gamut_mapped_measurement():
+    """Chroma far outside sRGB (a* -110) and L* 400 at the specular: the table is finite and
+    reproduces what a display can show (the gamut-mapped measurement), which here is far from
+    the raw L*a*b*, so the comparison really is against the mapped colour."""
+    far = S.multi_angle_block(lambda th, td: np.stack([60 + 0 * th, -110 + 0.5 * th, 90 + 0 * th], axis=-1), S.MA_T12_45)
+    spec = {"samples": [{"incidence": 45, "reception": r, "L": float(L), "a": 0.0, "b": 0.0}
+                        for r, L in ((45, 400.0), (44, 250.0), (46, 250.0), (40, 90.0), (30, 50.0), (0, 30.0))]}
+    paint = S.make_paint("hard", "solid", {"multi_angle": [far], "goniometric": spec})
+    for par in PARAMETRISATIONS:
+        table = build_colour_table(paint, par)
+        assert np.all(np.isfinite(table.data.astype(np.float64))) and table.data.min() >= 0
+        report = table.report()
+        assert report.mean <= 0.3 and report.max <= 1.0
+        s = table.samples
+        assert np.max(C.delta_E_2000(s.Lab, s.Lab_mapped)) > 10.0
