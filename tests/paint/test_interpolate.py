@@ -208,3 +208,32 @@ def test_builtin_paints_follow_their_truth_brdf_where_measured(path):
     model = MeasurementModel.from_paint(paint)
     dE = C.delta_E_2000(C.linear_rgb_to_lab(model.reflectance(ang.theta_h, ang.theta_d)), reference)
     assert np.all(np.isfinite(dE)) and dE.mean() < 2.0
+
+
+def test_blocks_under_different_whites_merge_in_the_colour_signal():
+    """The same geometry measured under D65 and D50: merged by the mean linear RGB (each block
+    converted with its own white), the result lies between the two, and the disagreement the
+    white change leaves (Lab's white scaling is not CAT02) is reported when it exceeds 0.1."""
+    d65 = S.multi_angle_block(S.lab_red_solid, S.MA_T12_45)
+    d50 = dict(S.multi_angle_block(S.lab_red_solid, S.MA_T12_45), illuminant="D50", instrument="second")
+    m = MeasurementModel.from_paint(S.make_paint("whites", "solid", {"multi_angle": [d65, d50]}))
+    alone = MeasurementModel.from_paint(S.make_paint("d65", "solid", {"multi_angle": [d65]}))
+    other = MeasurementModel.from_paint(S.make_paint("d50", "solid", {"multi_angle": [d50]}))
+    assert len(m.samples) == 6 and np.all(m.samples.count == 2)
+    order = lambda mod: np.argsort(mod.samples.aspecular)  # noqa: E731
+    expected = 0.5 * (alone.samples.rgb[order(alone)] + other.samples.rgb[order(other)])
+    np.testing.assert_allclose(m.samples.rgb[order(m)], expected, rtol=1e-9)
+    for c in m.conflicts:
+        assert c.delta_E_2000 > CONFLICT_DELTA_E and any(g.startswith("second ") for g in c.geometries)
+
+
+def test_one_sample_gives_a_constant_table_and_no_usable_sample_is_an_error():
+    one = S.make_paint("one", "solid", {"multi_angle": [{"instrument": "x", "samples": [
+        {"incidence": 45, "aspecular": 45, "L": 40.0, "a": 10.0, "b": 1.0}]}]})
+    m = MeasurementModel.from_paint(one)
+    rgb = m.reflectance(*full_grid(m, 11))
+    np.testing.assert_allclose(rgb, np.broadcast_to(m.samples.rgb[0], rgb.shape), rtol=1e-12)
+    below = S.make_paint("below-only", "solid", {"multi_angle": [{"instrument": "x", "samples": [
+        {"incidence": 45, "aspecular": 60, "azimuth": 1.0, "L": 40.0, "a": 10.0, "b": 1.0}]}]})
+    with pytest.raises(ValueError, match="measurement: no usable sample"):
+        MeasurementModel.from_paint(below)
