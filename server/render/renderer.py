@@ -110,9 +110,9 @@ def _default_bake(paint):
 
 
 def _default_mesh(name: str):
-    from server.render import mesh as meshes
+    from server.render.mesh import resolve_mesh
 
-    return meshes.builtin_mesh(name) if name in meshes.BUILTIN_NAMES else meshes.load_mesh(name)
+    return resolve_mesh(name)
 
 
 def _default_environment(name: str):
