@@ -17,6 +17,8 @@ import numpy as np
 from server.paint.schema import PaintFile, PaintValidationError, load_paint
 
 _REPO_PAINTS = Path(__file__).resolve().parents[2] / "paints"
+#: Conflicts printed by ``paint show`` per table (the worst first); --json has them all.
+SHOW_CONFLICTS = 5
 
 
 # --- the catalog (server.paint.catalog when it is there) -----------------------------------
@@ -152,8 +154,11 @@ def _print_show(info: dict) -> None:
             f"  {t['parametrisation']:<12}  {t['resolution']:<5} {t['samples']:<8} {t['delta_E_mean']:<10.3f} {t['delta_E_max']:<6.3f} "
             f"{t['build_s']:<8.2f} {len(t['conflicts']):<10} {len(t['texel_conflicts'])}"
         )
-        for c in t["conflicts"]:
+        worst = sorted(t["conflicts"], key=lambda c: -c["delta_E"])
+        for c in worst[:SHOW_CONFLICTS]:
             print(f"      conflict ΔE00 {c['delta_E']:.2f}: {' / '.join(c['geometries'])}")
+        if len(worst) > SHOW_CONFLICTS:
+            print(f"      ... and {len(worst) - SHOW_CONFLICTS} more (--json lists them all)")
     if "textures" in info:
         print("\n  texture                      shape                 dtype")
         for name, t in info["textures"].items():
