@@ -126,6 +126,11 @@ class Session:
                 self.state = state
                 self.version += 1
 
+    def invalidate(self) -> None:
+        """Something the state names changed (a paint was edited): render the same state again."""
+        with self.lock:
+            self.version += 1
+
     def attach(self, sink: StreamSink) -> StreamSink | None:
         """Make ``sink`` the stream; returns the one it replaces. A new stream gets a fresh frame."""
         with self.lock:

@@ -231,3 +231,25 @@ def test_ten_concurrent_posts_all_land(live):
     assert codes == [201] * 10
     listing = httpx.get(f"{live.http}/api/paints", params={"q": "conc-", "limit": 50}).json()
     assert listing["count"] == 10
+
+
+def test_editing_a_shown_paint_sends_a_new_frame(live):
+    paint = solid_paint("edit-me", (45.0, 55.0, 35.0))  # a red
+    assert httpx.post(f"{live.http}/api/paints", json=paint_json(paint)).status_code == 201
+    _, url = create_session(live, paints=["edit-me"])
+
+    async def go():
+        async with websockets.connect(url, compression=None) as ws:
+            header, before, _ = await next_frame(ws)
+            await ws.send(json.dumps({"type": "ack", "frame_id": header.frame_id}))
+            green = paint_json(solid_paint("edit-me", (55.0, -50.0, 30.0)))
+            assert httpx.put(f"{live.http}/api/paints/edit-me", json=green).status_code == 200
+            while True:
+                header, after, _ = await next_frame(ws)
+                await ws.send(json.dumps({"type": "ack", "frame_id": header.frame_id}))
+                if header.quality == 1:
+                    break
+            r, g, b = painted_mean(after)
+            assert g > r + 20, (r, g, b)
+
+    run(go())

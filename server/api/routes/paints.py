@@ -80,6 +80,10 @@ async def replace_paint(paint_id: str, request: Request, services: ServicesDep) 
     paint = await read_paint(request)
     record = await asyncio.to_thread(services.catalog.update, paint_id, paint)
     services.gl.forget_paints([paint_id])
+    for session in services.sessions.all():
+        if paint_id in session.state.paints:
+            session.invalidate()  # its stream shows the edited paint without waiting for input
+    services.gl.wake()
     return public(record, full=True)
 
 
