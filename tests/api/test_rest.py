@@ -194,3 +194,14 @@ def test_stream_through_testclient(client):
         echo = ws.receive_json()
         assert echo["type"] == "state" and echo["state"]["paints"] == ["test-blue"]
     assert client.get("/healthz").json()["renderer"] == "loaded"
+
+
+def test_review_page_and_openapi_are_served(client):
+    from server.api.app import WEBUI_DIR
+
+    if (WEBUI_DIR / "index.html").is_file():
+        r = client.get("/")
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
+    schema = client.get("/openapi.json").json()
+    for path in ("/api/paints", "/api/paints/{paint_id}/swatch.png", "/api/sessions/{session_id}/snapshot.png", "/api/compare", "/api/meshes", "/healthz"):
+        assert path in schema["paths"]
