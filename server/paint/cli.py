@@ -148,11 +148,13 @@ def _print_show(info: dict) -> None:
     for g in info["flop"]["geometries"]:
         print(f"  {g['name']:<10} {g['L']:8.2f} {g['a']:8.2f} {g['b']:8.2f} {g['C']:8.2f} {g['h_deg']:8.1f}")
     print(f"\n  flop index (X-Rite) {info['flop']['flop_index']:.2f}")
-    print("\n  colour table  N     samples  ΔE00 mean  max    build s  conflicts  texel conflicts")
+    print("  (ΔE00: the table as the GPU samples it against the gamut-mapped measurement, at each merged"
+          " geometry; raw: at every reading before merging, conflicts included)")
+    print("\n  colour table  N     samples  ΔE00 mean  max     raw mean  max     build s  conflicts  texel conflicts")
     for t in info["tables"]:
         print(
-            f"  {t['parametrisation']:<12}  {t['resolution']:<5} {t['samples']:<8} {t['delta_E_mean']:<10.3f} {t['delta_E_max']:<6.3f} "
-            f"{t['build_s']:<8.2f} {len(t['conflicts']):<10} {len(t['texel_conflicts'])}"
+            f"  {t['parametrisation']:<12}  {t['resolution']:<5} {t['samples']:<8} {t['delta_E_mean']:<10.3f} {t['delta_E_max']:<7.3f} "
+            f"{t['raw_delta_E_mean']:<9.3f} {t['raw_delta_E_max']:<7.3f} {t['build_s']:<8.2f} {len(t['conflicts']):<10} {len(t['texel_conflicts'])}"
         )
         worst = sorted(t["conflicts"], key=lambda c: -c["delta_E"])
         for c in worst[:SHOW_CONFLICTS]:

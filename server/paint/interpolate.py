@@ -115,6 +115,9 @@ class Samples:
         Human-readable geometry of each entry (members joined by '+').
     count : ndarray (n,) int
         How many raw samples were merged into each entry.
+    raw : Samples or None
+        The samples before merging (each with count 1 and raw None), so a table can also be
+        checked against every reading, conflicts included.
     """
 
     theta: np.ndarray
@@ -130,6 +133,7 @@ class Samples:
     white: np.ndarray
     names: tuple[str, ...]
     count: np.ndarray
+    raw: "Samples | None" = None
 
     def __len__(self) -> int:
         return len(self.names)
@@ -283,6 +287,12 @@ def _merge(raw: _Raw, key: Callable) -> tuple[Samples, list[Conflict]]:
         white=white_g,
         names=tuple("+".join(group) for group in names),
         count=count.astype(int),
+        raw=Samples(
+            theta=ang.theta, alpha=ang.alpha, theta_h=ang.theta_h, theta_d=ang.theta_d,
+            incidence=inc, aspecular=asp, azimuth=azi, rgb=rgb_raw, Lab=Lab,
+            Lab_mapped=_per_white(colorimetry.linear_rgb_to_lab, rgb_raw, white), white=white,
+            names=tuple(raw.names), count=np.ones(n, dtype=int),
+        ),
     )
     return samples, conflicts
 

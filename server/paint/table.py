@@ -137,6 +137,11 @@ class TableReport:
     worst_geometry: str
     conflicts: tuple[Conflict, ...]
     texel_conflicts: tuple[TexelConflict, ...]
+    #: the same against every raw reading before merging: where merged readings disagree (a
+    #: conflict) the table, holding their mean, is off by about half their ΔE00
+    raw_mean: float = 0.0
+    raw_max: float = 0.0
+    raw_worst_geometry: str = ""
 
     def as_dict(self) -> dict:
         return {
@@ -146,6 +151,9 @@ class TableReport:
             "delta_E_mean": self.mean,
             "delta_E_max": self.max,
             "worst_geometry": self.worst_geometry,
+            "raw_delta_E_mean": self.raw_mean,
+            "raw_delta_E_max": self.raw_max,
+            "raw_worst_geometry": self.raw_worst_geometry,
             "conflicts": [{"geometries": list(c.geometries), "delta_E": c.delta_E_2000, "at_deg": list(c.at)} for c in self.conflicts],
             "texel_conflicts": [
                 {"geometries": list(c.geometries), "texel": list(c.texel), "delta_E": c.delta_E_2000} for c in self.texel_conflicts
@@ -227,9 +235,11 @@ class ColourTable:
         s = self.samples
         par = PARAMETRISATIONS[self.parametrisation]
         a, b = getattr(s, par.angles[0]), getattr(s, par.angles[1])
-        Lab = np.stack([colorimetry.linear_rgb_to_lab(rgb, w) for rgb, w in zip(self.lookup(a, b), s.white)])
-        dE = np.atleast_1d(colorimetry.delta_E_2000(Lab, s.Lab_mapped))
+        dE = self._residual(s, a, b)
         worst = int(np.argmax(dE))
+        raw = s.raw if s.raw is not None else s
+        dE_raw = self._residual(raw, getattr(raw, par.angles[0]), getattr(raw, par.angles[1]))
+        worst_raw = int(np.argmax(dE_raw))
         # texel conflicts: two merged samples whose nearest texel centre is the same
         u, v = self.coords(a, b)
         n = self.resolution
@@ -242,8 +252,20 @@ class ColourTable:
                 dE_pair = float(colorimetry.delta_E_2000(s.Lab_mapped[k0], s.Lab_mapped[k1]))
                 texel_conflicts.append(TexelConflict((s.names[k0], s.names[k1]), (int(row[k0]), int(col[k0])), dE_pair))
         return TableReport(
-            self.parametrisation, n, dE, float(dE.mean()), float(dE.max()), s.names[worst], self.conflicts, tuple(texel_conflicts)
+            self.parametrisation, n, dE, float(dE.mean()), float(dE.max()), s.names[worst], self.conflicts, tuple(texel_conflicts),
+            float(dE_raw.mean()), float(dE_raw.max()), raw.names[worst_raw],
         )
+
+    def _residual(self, s: Samples, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """ΔE00 of lookup() at the samples' angles against their gamut-mapped L*a*b*, each
+        under its own white."""
+        rgb = self.lookup(a, b)
+        Lab = np.empty_like(rgb)
+        whites, which = np.unique(s.white, axis=0, return_inverse=True)
+        for k, xy in enumerate(whites):
+            rows = which.ravel() == k
+            Lab[rows] = colorimetry.linear_rgb_to_lab(rgb[rows], xy)
+        return np.atleast_1d(colorimetry.delta_E_2000(Lab, s.Lab_mapped))
 
 
 def _model_for(paint_or_model, par: Parametrisation) -> _ScatteredModel:

@@ -33,6 +33,11 @@ SYNTHETIC_IDS = ["syn-silver-mat12", "syn-red-astm3", "syn-shift-mat6", "syn-glo
 def test_builtin_paints_reproduce_their_measurement(path, parametrisation):
     report = build_colour_table(load_paint(path), parametrisation, DEFAULT_RESOLUTION).report()
     assert report.mean <= 0.3 and report.max <= 1.0, f"worst at {report.worst_geometry}"
+    if not report.conflicts:  # then every raw reading is reproduced too
+        assert report.raw_mean <= 0.3 and report.raw_max <= 1.0, f"worst at {report.raw_worst_geometry}"
+    else:  # one texel holds the mean of readings that disagree: it misses both by about half
+        worst = max(c.delta_E_2000 for c in report.conflicts)
+        assert report.raw_max >= 0.4 * worst - 0.5
 
 
 @pytest.mark.parametrize("parametrisation", ["hd", "ta"])
