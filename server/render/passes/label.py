@@ -14,6 +14,8 @@ SHADER = "label.glsl"
 #: Text height in pixels at devicePixelRatio 1: legible at 1280 x 720 without covering the car.
 FONT_PX = 14
 PADDING_PX = 4
+#: Smallest type a label shrinks to before it is shortened instead (still legible on screen).
+MIN_FONT_PX = 9
 #: Label textures kept; a session rarely shows more than a few paint names.
 CACHE_ENTRIES = 32
 
@@ -54,11 +56,18 @@ class LabelPass:
 
     def render(self, text: str, viewport: tuple[int, int, int, int], frame_size: tuple[int, int], scale: float = 1.0) -> None:
         """Draw ``text`` at the top-left corner of ``viewport`` (x, y, w, h; GL origin bottom-left)."""
-        font_px = max(6, int(round(FONT_PX * scale)))
-        texture, (w, h) = self._texture(text, font_px)
         x, y, vw, vh = viewport
-        if w + 2 > vw or h + 2 > vh:
-            return  # a label that does not fit would hide the whole viewport
+        font_px = max(MIN_FONT_PX, int(round(FONT_PX * scale)))
+        texture, (w, h) = self._texture(text, font_px)
+        # a long name in a small cell: smaller type first, then fewer characters
+        while (w + 2 * PADDING_PX > vw) and font_px > MIN_FONT_PX:
+            font_px -= 1
+            texture, (w, h) = self._texture(text, font_px)
+        while (w + 2 * PADDING_PX > vw) and len(text) > 2:
+            text = text[:-2] + "…"
+            texture, (w, h) = self._texture(text, font_px)
+        if w + 2 * PADDING_PX > vw or h + 2 * PADDING_PX > vh:
+            return  # a cell this small shows the car, not a label
         W, H = frame_size
         x0, y1 = x + PADDING_PX, y + vh - PADDING_PX
         x1, y0 = x0 + w, y1 - h

@@ -1,0 +1,79 @@
+"""Layouts in one framebuffer, quality tiers, determinism and the sphere-map rebake rule."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from server.paint import colorimetry
+from server.render.compositor import layout_cells
+from server.render.renderer import INTERACTIVE_SCALE
+from server.scene import SceneState, Viewport
+
+VIEW = Viewport(width_px=240, height_px=160)
+#: rows at the top of a cell that a label may cover (font 14 px + padding)
+LABEL_ROWS = 30
+
+
+def test_equal_states_give_equal_frames(renderer):
+    state = SceneState(paints=["blue-metallic", "candy-red"], layout={"kind": "wipe", "divider": 0.3}, viewport=VIEW)
+    first = renderer.render(state, quality="still")
+    renderer.render(SceneState(paints=["red-solid"], viewport=VIEW), quality="still")  # something else between
+    assert np.array_equal(first, renderer.render(state, quality="still"))
+
+
+def test_quality_tiers_sizes(renderer):
+    state = SceneState(viewport=Viewport(width_px=200, height_px=100, device_pixel_ratio=2.0))
+    assert renderer.render(state, quality="still").shape == (200, 400, 3)
+    assert renderer.render(state, quality="interactive").shape == (int(200 * INTERACTIVE_SCALE), int(400 * INTERACTIVE_SCALE), 3)
+    assert renderer.render(state.model_copy(update={"interacting": True})).shape[0] == 100
+
+
+def test_wipe_halves_equal_single_renders(renderer):
+    wipe = SceneState(paints=["blue-metallic", "candy-red"], layout={"kind": "wipe", "divider": 0.5}, viewport=VIEW)
+    frame = renderer.render(wipe, quality="still", labels=False)
+    a = renderer.render(SceneState(paints=["blue-metallic"], viewport=VIEW), quality="still")
+    b = renderer.render(SceneState(paints=["candy-red"], viewport=VIEW), quality="still")
+    split = VIEW.width_px // 2
+    # away from the 2-pixel divider, each side is exactly its paint's single frame
+    assert np.array_equal(frame[:, : split - 2], a[:, : split - 2])
+    assert np.array_equal(frame[:, split + 2:], b[:, split + 2:])
+    assert not np.array_equal(a[:, split + 2:], b[:, split + 2:])
+
+
+def test_grid_of_four_one_paint_each_with_labels(renderer):
+    paints = ["candy-red", "blue-metallic", "white-solid", "black-solid"]
+    state = SceneState(paints=paints, layout={"kind": "grid"}, viewport=Viewport(width_px=320, height_px=240))
+    frame = renderer.render(state, quality="still")
+    unlabelled = renderer.render(state, quality="still", labels=False)
+    lab = colorimetry.display_to_lab(unlabelled)
+    cells = layout_cells("grid", 4, 320, 240)
+    lightness = []
+    for cell in cells:
+        x, y, w, h = cell.viewport
+        rows = slice(240 - (y + h), 240 - y)
+        cols = slice(x, x + w)
+        # the label sits in the cell's top-left corner and is drawn only where asked
+        assert not np.array_equal(frame[rows, cols][:LABEL_ROWS, :60], unlabelled[rows, cols][:LABEL_ROWS, :60])
+        centre = lab[rows, cols][h // 3: 2 * h // 3, w // 3: 2 * w // 3]
+        lightness.append(np.percentile(centre[..., 0], 90))
+        if cell.paint_index == 0:
+            assert np.percentile(centre[..., 1], 90) > 20.0  # the red car is red
+    # the white car's bright pixels are brighter than the black car's
+    assert lightness[2] > lightness[3] + 10.0
+
+
+def test_spheremap_rebakes_only_when_lights_or_view_orientation_change(renderer):
+    state = SceneState(paints=["silver-metallic"], viewport=VIEW, light_mode="spheremap", lod="full")
+    renderer.render(state, quality="interactive")
+    count = renderer.lightmaps.rebakes
+    renderer.render(state, quality="interactive")
+    assert renderer.lightmaps.rebakes == count, "an unchanged frame rebaked the light map"
+    closer = state.model_copy(update={"camera": state.camera.model_copy(update={"distance_m": 5.0})})
+    renderer.render(closer, quality="interactive")
+    assert renderer.lightmaps.rebakes == count, "a dolly (same orientation) rebaked the light map"
+    turned = state.model_copy(update={"camera": state.camera.model_copy(update={"azimuth_deg": 80.0})})
+    renderer.render(turned, quality="interactive")
+    assert renderer.lightmaps.rebakes == count + 1
+    dimmer = state.model_copy(update={"lights": state.lights[:1]})
+    renderer.render(dimmer, quality="interactive")
+    assert renderer.lightmaps.rebakes == count + 2
