@@ -15,7 +15,6 @@ import numpy as np
 from PIL import Image
 
 from server.api.errors import ApiError
-from server.paint import colorimetry
 from server.paint.schema import PaintFile
 
 
@@ -69,6 +68,7 @@ def texture_png(paint: PaintFile, kind: str) -> bytes:
     Colour textures (3 channels, linear) go through the display transform; one-channel float
     textures (heights, particles) are scaled min..max to 0..255.
     """
+    colorimetry = _module("colorimetry")  # colour-science: ~85 MB, loaded on first use only
     arrays = _module("bake").bake_paint(paint).arrays()
     if kind not in arrays:
         raise ApiError(404, "kind", f"no texture '{kind}'; this paint has {', '.join(sorted(arrays))}")

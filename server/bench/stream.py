@@ -114,6 +114,19 @@ class ServerProcess:
             total += (int(fields[11]) + int(fields[12])) / CLK_TCK
         return total
 
+    def pss_mb(self) -> float:
+        """Proportional set size in MiB over the server and its render process: shared pages
+        (numpy, Mesa) split between the processes instead of counted in each."""
+        total = 0.0
+        for pid in self.pids():
+            try:
+                for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
+                    if line.startswith("Pss:"):
+                        total += int(line.split()[1]) / 1024.0
+            except OSError:
+                continue
+        return total
+
     def rss_mb(self) -> tuple[float, float]:
         """(current, peak) resident set size in MiB, summed over the server and its render process
         (shared pages are counted in each, so this is an upper bound)."""
@@ -236,10 +249,12 @@ async def _run_clients(server: ServerProcess, n: int, duration_s: float, state: 
     # every client warms up (session, first still frame), then all orbit together from one time
     start_at = time.perf_counter() + 5.0 + 2.0 * n
     rss_peak = [0.0]
+    pss_peak = [0.0]
 
     async def sample_rss() -> None:
         while True:
             rss_peak[0] = max(rss_peak[0], server.rss_mb()[0])
+            pss_peak[0] = max(pss_peak[0], server.pss_mb())
             await asyncio.sleep(0.25)
 
     sampler = asyncio.create_task(sample_rss())
@@ -263,6 +278,9 @@ async def _run_clients(server: ServerProcess, n: int, duration_s: float, state: 
         "load_average_1min": os.getloadavg()[0],
         "server_cpu_cores": (cpu1 - cpu0) / (t1 - t0),
         "server_rss_peak_mb": rss_peak[0],
+        "server_pss_peak_mb": pss_peak[0],
+        # share of the time the render process was busy: frames/s in all x median render time
+        "gl_busy_fraction": sum(fps) * float(np.median([m for c in clients for m in c.render_ms] or [0.0])) / 1e3,
     }
 
 
@@ -304,8 +322,9 @@ def run(args: argparse.Namespace) -> int:
         for n in counts:
             result = asyncio.run(_run_clients(server, n, args.duration, state))
             results.append(result)
-            print(f"\nN = {n}: server CPU {result['server_cpu_cores']:.2f} cores, RSS peak {result['server_rss_peak_mb']:.0f} MiB, "
-                  f"{result['fps_total']:.1f} frames/s in all, slowest/fastest {result['fairness_min_over_max']:.2f}, "
+            print(f"\nN = {n}: server CPU {result['server_cpu_cores']:.2f} cores, RSS peak {result['server_rss_peak_mb']:.0f} MiB "
+                  f"(PSS {result['server_pss_peak_mb']:.0f}), {result['fps_total']:.1f} frames/s in all, "
+                  f"GL busy {result['gl_busy_fraction']:.0%}, slowest/fastest {result['fairness_min_over_max']:.2f}, "
                   f"load average {result['load_average_1min']:.1f}")  # fmt: skip
             print(f"{'client':>6} {'fps':>6} {'lat p50 ms':>10} {'lat p95 ms':>10} {'kB/frame':>9} {'render ms':>9} {'still ms':>9}")
             for c in result["per_client"]:
