@@ -177,6 +177,9 @@ class Renderer:
         self._paints: OrderedDict[str, PaintGPU] = OrderedDict()
         self._paint_files: dict[str, object] = {}
         self.last_tiers: list[str] = []  # LOD tier chosen per viewport by the last frame
+        #: Optional ``Features -> Features`` applied to every draw: benchmarks and studies use it to
+        #: switch single features off (the paper's Table 1 rows); None in the product.
+        self.feature_filter: Callable[[Features], Features] | None = None
         check_gl(ctx, "Renderer()")
 
     # --- resources -------------------------------------------------------------------------
@@ -257,7 +260,12 @@ class Renderer:
         ``state.interacting``).
         """
         tier = self.quality_of(state, quality)
-        targets = self._draw(state, self.frame_size(state, tier), STILL_SAMPLES if tier == "still" else 1, labels)
+        return self.render_at(state, self.frame_size(state, tier), STILL_SAMPLES if tier == "still" else 1, labels)
+
+    def render_at(self, state: SceneState, size: tuple[int, int], samples: int = 1, labels: bool = True) -> np.ndarray:
+        """As :meth:`render` at an explicit frame ``size`` (width, height) and MSAA ``samples``
+        (benchmarks: the paper's 500 x 500 without antialiasing)."""
+        targets = self._draw(state, size, samples, labels)
         frame = self.compositor.read(targets)
         check_gl(self.ctx, "Renderer.render")
         return frame
@@ -272,13 +280,14 @@ class Renderer:
         return image
 
     def features_for(self, state: SceneState, paint: PaintGPU, tier: str) -> Features:
-        return Features(
+        features = Features(
             light_mode=state.light_mode,
             environment=self.environment_kind,
             flakes=paint.has_flakes and tier == "full",
             peel=paint.has_peel and tier in ("full", "no-flakes"),
             parametrisation=paint.parametrisation,  # type: ignore[arg-type]
         )
+        return self.feature_filter(features) if self.feature_filter is not None else features
 
     def _draw(self, state: SceneState, size: tuple[int, int], samples: int, labels: bool) -> Targets:
         assert_owner(self.ctx)

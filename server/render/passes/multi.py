@@ -116,6 +116,9 @@ class MultiPass:
         self.correction = CorrectionPass(programs)
         self.environment = EnvironmentPass(programs)
         self.draws = 0  # draws issued by the last render()
+        #: False skips the correction pass (the paper's Table 1 row "Color + Particles"); the
+        #: image is then not mean-preserving, which is why the product never does it.
+        self.correction_pass = True
 
     def _state(self, first: bool, blend) -> None:
         ctx = self.ctx
@@ -159,7 +162,7 @@ class MultiPass:
         fbo.depth_mask = False
         self.draws += 1
         if features.flakes:
-            for texture_pass in (self.particles, self.correction):
+            for texture_pass in (self.particles, self.correction) if self.correction_pass else (self.particles,):
                 self._state(False, texture_pass.blend)
                 texture_pass.render(mesh, paint, environment, frame, features)
                 self.draws += 1

@@ -1,0 +1,83 @@
+"""``python -m server render``: one frame of a paint (or a comparison) to a PNG.
+
+Example::
+
+    python -m server render --paint blue-metallic --paint candy-red --layout wipe --size 1280x720 \\
+        --azimuth 35 --elevation 12 --distance 6.5 --light-mode explicit --passes single --out wipe.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--size: expected WIDTHxHEIGHT (e.g. 1280x720), got {text!r}") from None
+    if width < 1 or height < 1:
+        raise argparse.ArgumentTypeError(f"--size: both sides must be at least 1 pixel, got {text!r}")
+    return width, height
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser("render", help="render one frame to a PNG", description=__doc__.splitlines()[0])
+    parser.add_argument("--paint", action="append", required=True, metavar="ID", help="paint id; repeat for wipe/grid")
+    parser.add_argument("--layout", choices=("single", "wipe", "grid"), default="single")
+    parser.add_argument("--divider", type=float, default=0.5, help="wipe divider, 0..1 from the left")
+    parser.add_argument("--mesh", default="car", help="car | panel | sphere | a mesh file")
+    parser.add_argument("--environment", default="showroom", help="a preset or a .hdr file")
+    parser.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH")
+    parser.add_argument("--azimuth", type=float, default=35.0, metavar="DEG")
+    parser.add_argument("--elevation", type=float, default=12.0, metavar="DEG")
+    parser.add_argument("--distance", type=float, default=6.5, metavar="M")
+    parser.add_argument("--fov", type=float, default=35.0, metavar="DEG")
+    parser.add_argument("--exposure", type=float, default=0.0, metavar="EV")
+    parser.add_argument("--light-mode", choices=("explicit", "vertex", "spheremap"), default="explicit")
+    parser.add_argument("--passes", choices=("multi", "single"), default="single")
+    parser.add_argument("--lod", choices=("auto", "full", "no-flakes", "no-peel", "merged"), default="auto")
+    parser.add_argument("--env-map", choices=("cube", "sphere"), default="cube", help="environment as cube or sphere map")
+    parser.add_argument("--quality", choices=("interactive", "still"), default="still")
+    parser.add_argument("--out", type=Path, required=True, metavar="FILE.png")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from PIL import Image
+    from pydantic import ValidationError
+
+    from server.render.renderer import Renderer
+    from server.scene import SceneState
+
+    width, height = args.size
+    try:
+        state = SceneState(
+            paints=args.paint, mesh=args.mesh, environment=args.environment,
+            camera={"azimuth_deg": args.azimuth, "elevation_deg": args.elevation, "distance_m": args.distance, "fov_deg": args.fov},
+            layout={"kind": args.layout, "divider": args.divider},
+            viewport={"width_px": width, "height_px": height},
+            exposure_ev=args.exposure, light_mode=args.light_mode, passes=args.passes, lod=args.lod,
+        )
+    except ValidationError as exc:
+        for err in exc.errors():
+            print(f"error: {'.'.join(str(p) for p in err['loc']) or 'scene'}: {err['msg']}")
+        return 2
+    renderer = Renderer(environment_kind=args.env_map)
+    try:
+        start = time.perf_counter()
+        frame = renderer.render(state, quality=args.quality)
+        elapsed_ms = (time.perf_counter() - start) * 1000.0
+    except KeyError as exc:
+        print(f"error: {exc.args[0] if exc.args else exc}")
+        return 2
+    finally:
+        tiers = list(renderer.last_tiers)
+        renderer.release()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(frame).save(args.out)
+    print(f"{args.out}: {frame.shape[1]}x{frame.shape[0]}, {args.quality}, LOD {', '.join(tiers)}, "
+          f"{elapsed_ms:.0f} ms (first frame: includes bake and shader compile)")
+    return 0
