@@ -19,24 +19,26 @@ hardware quantises the bilinear weights, typically to 8 bits; this uses them exa
 Default resolution
 ------------------
 :data:`DEFAULT_RESOLUTION` = 256, from ``python -m server paint tables --resolutions
-32,64,128,256,512`` over the 15 built-in paints (154 merged geometries each: a virtual
+32,64,128,256,512`` over the 15 built-in paints (154 merged geometries each in 'hd': a virtual
 goniometer with 1 deg steps through the specular plus an MA-T12 set), 2-core CPU, llvmpipe
 machine, shared with other jobs:
 
 ====  =====================  =====================  ==============  ========
 N     'hd' ΔE00 mean / max   'ta' ΔE00 mean / max   build s (med.)  KiB
 ====  =====================  =====================  ==============  ========
-32    0.82 / 6.5             0.74 / 6.9             0.2             6
-64    0.23 / 1.8             0.20 / 2.6             0.2             24
-128   0.06 / 0.89            0.06 / 0.72            0.5             96
-256   0.03 / 0.45            0.03 / 0.25            1.0             384
-512   0.03 / 0.35            0.03 / 0.25            3.6             1536
+32    0.75 / 5.9             0.79 / 7.1             0.3             6
+64    0.23 / 1.7             0.27 / 4.0             0.3             24
+128   0.06 / 0.91            0.08 / 0.84            0.4             96
+256   0.03 / 0.50            0.03 / 0.42            0.9             384
+512   0.03 / 0.32            0.03 / 0.31            3.2             1536
 ====  =====================  =====================  ==============  ========
 
 (mean: the worst paint's mean; max: the worst geometry of any paint.) 128 meets the budget
 (mean 0.3, max 1.0) with no margin at the specular; 256 halves the worst case; 512 (the
-paper's size) buys 0.1 ΔE00 for four times the memory and 3.5 times the bake. A 1024 table
-takes ~14 s for 154 samples (the residual's cost is N^2 x samples) in bounded memory.
+paper's size) buys 0.1-0.2 ΔE00 for four times the memory and 3.5 times the bake. A 1024 table
+takes ~12 s for 154 samples (the residual's cost is N^2 x samples) in bounded memory. The 'ta'
+figures are against the merged samples; against every raw reading 'ta' misses by up to half
+its conflicts (raw max 9-20 ΔE00 on the catalog paints), 'hd' has no conflicts.
 """
 
 from __future__ import annotations
