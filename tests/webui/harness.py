@@ -120,7 +120,12 @@ def warm_up(base_url: str) -> None:
 # --- helpers used by the tests ---------------------------------------------------------------
 
 
-def open_review(page, base_url: str, hash_: str = "", timeout_ms: float = 5000) -> float:
+#: First frame when a test does not time it: a swatch or bake that another page asked for may hold
+#: the server's one GL thread for a few seconds on 2 shared cores.
+FIRST_FRAME_TIMEOUT_MS = 30_000
+
+
+def open_review(page, base_url: str, hash_: str = "", timeout_ms: float = FIRST_FRAME_TIMEOUT_MS) -> float:
     """Open the page and wait for its first frame; return the seconds that took."""
     t0 = time.monotonic()
     page.goto(base_url + "/" + hash_)

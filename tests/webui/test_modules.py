@@ -98,7 +98,7 @@ def test_camera_arithmetic(module_page):
     )
     # azimuth wraps into [-180, 180); elevation stops below the pole; zoom stops at the near limit
     assert r["o"]["azimuth_deg"] == pytest.approx(-170.0) and r["o"]["elevation_deg"] == 89
-    assert r["z"]["distance_m"] == pytest.approx(0.25)
+    assert r["z"]["distance_m"] == pytest.approx(0.05)
     # viewed from the front (+Z), dragging right moves the target toward -X by the pixel's size
     # at the target: 100 px of a 500 px view spanning 2 * 5 * tan(20 deg) m
     expected = 100 * 2 * 5 * np.tan(np.radians(20)) / 500

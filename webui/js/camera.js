@@ -14,21 +14,24 @@ export const WHEEL_ZOOM_PER_UNIT = 0.0015;
 /** Elevation stays above -10 deg (a little under the car is useful, the floor is not) and
  *  below 89 deg (the orbit's pole, where azimuth stops meaning anything). */
 export const ELEVATION_RANGE_DEG = [-10, 89];
-/** Distance from the target: 0.25 m reaches flake scale on a panel, 40 m sees a car in a street. */
-export const DISTANCE_RANGE_M = [0.25, 40];
+/** Distance from the target: 5 cm is a loupe on the paint (flake scale), 40 m a car down a street. */
+export const DISTANCE_RANGE_M = [0.05, 40];
 
 const rad = (d) => (d * Math.PI) / 180;
 const clamp = (x, lo, hi) => Math.min(hi, Math.max(lo, x));
 
-/** Presets: the views a colour-and-trim review walks through. `flakes` is a close-up on the
- *  driver's door (about 0.9 m off the centre line at +X) from 0.45 m, where a flake of tens of
- *  micrometres covers a good part of a pixel on a 1280x720 view with a 20 deg field. */
+/** Presets: the views a colour-and-trim review walks through. `flakes` looks at a point on the
+ *  bonnet (y = 0.92 m at z = 1.3 m, meshes/car.glb) from 12 cm, 15 deg off the mirror direction
+ *  of the showroom's key light (azimuth 40, elevation 55: its mirror image about the bonnet is at
+ *  azimuth -140, elevation 55), where flakes sparkle. With a 12 deg field a 680 px high view
+ *  spans 25 mm: 27 000 px/m, so a 10-18 um flake covers 0.27-0.49 px, above the renderer's
+ *  0.25 px threshold for drawing flakes (server/render/lod.py FLAKE_MIN_PX). */
 export const CAMERA_PRESETS = {
   front34: { label: 'Front ¾', camera: { ...DEFAULT_CAMERA } },
   side: { label: 'Side', camera: { azimuth_deg: 90, elevation_deg: 4, distance_m: 7.5, target_m: [0, 0.6, 0], fov_deg: 35 } },
   rear34: { label: 'Rear ¾', camera: { azimuth_deg: 145, elevation_deg: 12, distance_m: 6.5, target_m: [0, 0.6, 0], fov_deg: 35 } },
   top: { label: 'Top', camera: { azimuth_deg: 0, elevation_deg: 88, distance_m: 9, target_m: [0, 0.5, 0], fov_deg: 35 } },
-  flakes: { label: 'Flake close-up', camera: { azimuth_deg: 80, elevation_deg: 10, distance_m: 0.45, target_m: [0.85, 0.75, 0.2], fov_deg: 20 } },
+  flakes: { label: 'Flake close-up', camera: { azimuth_deg: -140, elevation_deg: 40, distance_m: 0.12, target_m: [0.2, 0.92, 1.3], fov_deg: 12 } },
 };
 
 export function orbit(camera, dAzimuthDeg, dElevationDeg) {

@@ -12,10 +12,10 @@ function measurementRows(paint) {
   if (!m) return [];
   const rows = [];
   for (const set of m.multi_angle ?? []) {
-    for (const s of set.samples) rows.push({ instrument: set.instrument, incidence: s.incidence, geom: `as ${fmt(s.aspecular, 0)}°${s.azimuth ? ` az ${fmt(s.azimuth, 0)}°` : ''}`, L: s.L, a: s.a, b: s.b });
+    for (const s of set.samples) rows.push({ instrument: set.instrument, incidence: s.incidence, geom: `as ${fmt(s.aspecular, 0)}${s.azimuth ? ` az ${fmt(s.azimuth, 0)}` : ''}`, L: s.L, a: s.a, b: s.b });
   }
   if (m.goniometric) {
-    for (const s of m.goniometric.samples) rows.push({ instrument: m.goniometric.instrument, incidence: s.incidence, geom: `r ${fmt(s.reception, 0)}°`, L: s.L, a: s.a, b: s.b });
+    for (const s of m.goniometric.samples) rows.push({ instrument: m.goniometric.instrument, incidence: s.incidence, geom: `r ${fmt(s.reception, 0)}`, L: s.L, a: s.a, b: s.b });
   }
   return rows;
 }
@@ -25,9 +25,9 @@ function measurementTable(rows) {
   const instruments = [...new Set(rows.map((r) => r.instrument))].join(', ');
   return el('div', { class: 'table-wrap' }, el('table', { 'data-table': 'measurement' },
     el('caption', {}, `Measurement, CIELAB D65/10° — ${instruments}`),
-    el('thead', {}, el('tr', {}, ['incidence', 'geometry', 'L*', 'a*', 'b*'].map((h) => el('th', { scope: 'col' }, h)))),
+    el('thead', {}, el('tr', {}, ['i (°)', 'geometry (°)', 'L*', 'a*', 'b*'].map((h) => el('th', { scope: 'col' }, h)))),
     el('tbody', {}, shown.map((r) => el('tr', {},
-      el('td', {}, `${fmt(r.incidence, 0)}°`), el('td', {}, r.geom),
+      el('td', {}, fmt(r.incidence, 0)), el('td', {}, r.geom),
       el('td', {}, fmt(r.L)), el('td', {}, fmt(r.a)), el('td', {}, fmt(r.b)))))),
   rows.length > shown.length ? el('p', { class: 'hint' }, `${rows.length - shown.length} more geometries not shown`) : null);
 }
