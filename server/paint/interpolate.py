@@ -446,10 +446,6 @@ class _ScatteredModel:
         y = np.clip(y, self._y_lo, self._y_hi)  # np.clip keeps NaN: a NaN angle gives NaN
         return np.maximum(np.exp(y) - EPS_RGB, 0.0)
 
-    def lab(self, a, b, illuminant: np.ndarray = colorimetry.D65_10) -> np.ndarray:
-        """CIELAB (under ``illuminant``, default D65 / 10 deg) of :meth:`reflectance`."""
-        return colorimetry.linear_rgb_to_lab(self._evaluate(a, b), illuminant)
-
 
 class MeasurementModel(_ScatteredModel):
     """A paint's samples interpolated over (theta_h, theta_d); see the module docstring.
