@@ -95,3 +95,13 @@ def test_import(tmp_path, capsys):
     assert "exists" in capsys.readouterr().err
     assert main(["paint", "import", str(DATA / "malformed_lab.csv"), "--out", str(out)]) == 1
     assert "malformed_lab.csv:6: a: 'n/a' is not a number" in capsys.readouterr().err
+
+
+def test_tables_study_prints_and_writes_json(catalog, tmp_path, capsys):
+    out = tmp_path / "study.json"
+    argv = ["paint", "tables", "syn-red-astm3", "--dir", str(catalog), "--resolutions", "32,64", "--json", str(out)]
+    assert main(argv) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert [(r["parametrisation"], r["resolution"]) for r in rows] == [("hd", 32), ("hd", 64), ("ta", 32), ("ta", 64)]
+    assert all(r["samples"] == 3 and r["delta_E_max"] < 1.0 and r["build_s_median"] > 0 for r in rows)
+    assert main(["paint", "tables", "nope", "--dir", str(catalog)]) == 2
