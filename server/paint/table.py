@@ -210,7 +210,9 @@ class ColourTable:
         Returns
         -------
         ndarray (..., 3) float64
-            Bilinear mix (float32 arithmetic on the float16 texels, as the GPU does).
+            Bilinear mix (float32 arithmetic on the float16 texels, as the GPU does). Angles
+            outside the domain clamp to the edge texels; a NaN angle samples coordinate 0
+            (GL leaves it undefined; this keeps the result finite).
         """
         s, t = self.texcoords(a, b)
         n = self.resolution
