@@ -168,7 +168,7 @@ class Client:
         self.render_ms: list[float] = []
         self.still_ms: float | None = None
 
-    async def run(self, duration_s: float, start_at: float) -> None:
+    async def run(self, duration_s: float, warm: asyncio.Event, start: asyncio.Future) -> None:
         import httpx
         import websockets
 
@@ -190,6 +190,8 @@ class Client:
                             return header
 
             await receive_until(lambda h, n: h.quality == 1, 120.0)  # warm-up: the first still frame
+            warm.set()
+            start_at = await start  # every client is warm: orbit together
             await asyncio.sleep(max(0.0, start_at - time.perf_counter()))
             orbit = asyncio.create_task(self._orbit(ws, duration_s))
             state_box: dict[str, float] = {}
@@ -247,7 +249,8 @@ class Client:
 async def _run_clients(server: ServerProcess, n: int, duration_s: float, state: dict) -> dict:
     clients = [Client(i, server.http, state) for i in range(n)]
     # every client warms up (session, first still frame), then all orbit together from one time
-    start_at = time.perf_counter() + 5.0 + 2.0 * n
+    warm = [asyncio.Event() for _ in clients]
+    start: asyncio.Future = asyncio.get_running_loop().create_future()
     rss_peak = [0.0]
     pss_peak = [0.0]
 
@@ -258,8 +261,16 @@ async def _run_clients(server: ServerProcess, n: int, duration_s: float, state: 
             await asyncio.sleep(0.25)
 
     sampler = asyncio.create_task(sample_rss())
-    await asyncio.sleep(0)
-    tasks = [asyncio.create_task(c.run(duration_s, start_at)) for c in clients]
+    tasks = [asyncio.create_task(c.run(duration_s, w, start)) for c, w in zip(clients, warm)]
+    all_warm = asyncio.ensure_future(asyncio.gather(*(w.wait() for w in warm)))
+    await asyncio.wait([all_warm, *tasks], return_when=asyncio.FIRST_COMPLETED)
+    for task in tasks:
+        if task.done() and task.exception() is not None:
+            raise task.exception()  # a client failed before the orbit: no figures
+    await all_warm
+    await asyncio.sleep(1.0)  # let the last warm-up's still frames drain
+    start_at = time.perf_counter() + 0.2
+    start.set_result(start_at)
     await asyncio.sleep(max(0.0, start_at - time.perf_counter()))
     cpu0, t0 = server.cpu_s(), time.perf_counter()
     await asyncio.sleep(duration_s)
