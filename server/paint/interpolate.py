@@ -162,6 +162,16 @@ class DroppedSample:
 
 # --- sample collection ---------------------------------------------------------------------
 
+#: The schema's fluorescent illuminant names and colour-science's (CIE 15: FL2, FL11).
+_COLOUR_ILLUMINANT_NAMES = {"F2": "FL2", "F11": "FL11"}
+
+
+def block_white(illuminant: str, observer: str) -> np.ndarray:
+    """CIE xy of a measurement block's white (schema names: D65, D50, A, F2, F11; '2' or '10')."""
+    # colorimetry.illuminant_xy looks names up in colour-science, which spells F2/F11 'FL2'/'FL11'
+    return colorimetry.illuminant_xy(_COLOUR_ILLUMINANT_NAMES.get(illuminant, illuminant), observer)
+
+
 
 @dataclass
 class _Raw:
@@ -177,7 +187,7 @@ def _collect(paint: PaintFile) -> tuple[_Raw, list[DroppedSample]]:
     raw = _Raw([], [], [], [], [], [])
     gonio = paint.measurement.goniometric
     if gonio is not None:
-        xy = colorimetry.illuminant_xy(gonio.illuminant, gonio.observer)
+        xy = block_white(gonio.illuminant, gonio.observer)
         for s in gonio.samples:
             # ASTM E2194: r = i - as, so the aspecular of a goniometer point is i - r
             raw.incidence.append(s.incidence)
@@ -187,7 +197,7 @@ def _collect(paint: PaintFile) -> tuple[_Raw, list[DroppedSample]]:
             raw.white.append(xy)
             raw.names.append(f"{gonio.instrument} i{s.incidence:g} r{s.reception:g}")
     for block in paint.measurement.multi_angle:
-        xy = colorimetry.illuminant_xy(block.illuminant, block.observer)
+        xy = block_white(block.illuminant, block.observer)
         for s in block.samples:
             raw.incidence.append(s.incidence)
             raw.aspecular.append(s.aspecular)

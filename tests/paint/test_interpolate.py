@@ -237,3 +237,14 @@ def test_one_sample_gives_a_constant_table_and_no_usable_sample_is_an_error():
         {"incidence": 45, "aspecular": 60, "azimuth": 1.0, "L": 40.0, "a": 10.0, "b": 1.0}]}]})
     with pytest.raises(ValueError, match="measurement: no usable sample"):
         MeasurementModel.from_paint(below)
+
+
+@pytest.mark.parametrize("illuminant", ["D65", "D50", "A", "F2", "F11"])
+@pytest.mark.parametrize("observer", ["2", "10"])
+def test_every_schema_illuminant_and_observer_builds(illuminant, observer):
+    block = dict(S.multi_angle_block(S.lab_red_solid, S.ASTM_MINIMUM), illuminant=illuminant, observer=observer)
+    m = MeasurementModel.from_paint(S.make_paint("whites", "solid", {"multi_angle": [block]}))
+    assert np.all(np.isfinite(m.samples.rgb))
+    # the measured L*a*b* comes back under the block's own white
+    Lab = C.linear_rgb_to_lab(m.reflectance(m.samples.theta_h, m.samples.theta_d), m.samples.white[0])
+    assert np.max(C.delta_E_2000(Lab, m.samples.Lab_mapped)) < 1e-6
