@@ -23,6 +23,9 @@ from .passes.shader import ProgramCache
 #: MSAA samples of the still tier: 4 is the most llvmpipe offers (GL_MAX_SAMPLES = 4) and the
 #: usual quality/cost point on GPUs.
 STILL_SAMPLES = 4
+#: Scene-linear target format; "f2" (RGBA16F) halves the memory traffic on a GPU, "f4" is what
+#: llvmpipe blends and stores without conversion.
+LINEAR_DTYPE = "f2"
 #: Linear background: a dark neutral studio wall (about L* 15), so black paints stay readable.
 BACKGROUND_LINEAR = (0.02, 0.02, 0.022)
 #: Wipe divider: 2 display pixels of light grey, per devicePixelRatio.
@@ -72,12 +75,12 @@ class Targets:
         self.size = size
         self.samples = samples
         if samples > 1:
-            self._ms_colour = ctx.renderbuffer(size, 4, samples=samples, dtype="f2")
+            self._ms_colour = ctx.renderbuffer(size, 4, samples=samples, dtype=LINEAR_DTYPE)
             self._ms_depth = ctx.depth_renderbuffer(size, samples=samples)
             self.scene = ctx.framebuffer([self._ms_colour], self._ms_depth)
         else:
             self._ms_colour = self._ms_depth = None
-        self.linear = ctx.texture(size, 4, dtype="f2")
+        self.linear = ctx.texture(size, 4, dtype=LINEAR_DTYPE)
         self.linear.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self._depth = ctx.depth_renderbuffer(size)
         self.resolved = ctx.framebuffer([self.linear], self._depth)
@@ -158,7 +161,8 @@ class Compositor:
             self.ctx.copy_framebuffer(targets.resolved, targets.scene)
         data = targets.linear.read()
         width, height = targets.size
-        return np.frombuffer(data, np.float16).reshape(height, width, 4)[::-1].astype(np.float32)
+        dtype = np.float16 if LINEAR_DTYPE == "f2" else np.float32
+        return np.frombuffer(data, dtype).reshape(height, width, 4)[::-1].astype(np.float32)
 
     def release(self) -> None:
         park_framebuffer(self.ctx)
