@@ -12,7 +12,9 @@ In short::
 Each data row is one geometry: ``geometry`` is an X-Rite style name ``<incidence>as<aspecular>``
 with an optional ``az<azimuth>`` (``45as15``, ``45as-15``, ``15as80``, ``45as25az90``), or the
 three columns ``incidence``, ``aspecular`` (and optional ``azimuth``) in degrees. A ``sample``
-column splits one file into several paints. Separators: comma, semicolon or tab; decimal point.
+column splits one file into several paints. ``R400``..``R700`` (percent) are optional; a file with
+them and no L, a, b columns gets its L*a*b* computed from the spectra (colour-science).
+Separators: comma, semicolon or tab; decimal point.
 
 Every error names the file, the line and the field (colour-science ``io`` readers, pbrt's
 ``ErrorExit(loc, ...)``): :class:`CsvImportError`.
@@ -102,6 +104,46 @@ def _split_lines(text: str, path: str) -> tuple[dict[str, tuple[str, int]], list
     return meta, data
 
 
+class _SpectrumToLab:
+    """CIELAB of a 400..700 nm / 10 nm reflectance factor (percent) under the file's white.
+
+    CIE 15 colorimetry through colour-science: ``sd_to_XYZ`` (ASTM E308 weighting for 10 nm
+    data) with the CIE 1931 2 deg or 1964 10 deg observer and the illuminant's spectrum, then
+    ``XYZ_to_Lab`` against the perfect diffuser computed the same way, so a 100 % reflector is
+    L* 100, a* = b* = 0 exactly. (Over 400..700 nm that white differs from the tabulated
+    chromaticity by up to ~0.01 in xy for illuminant A: a tabulated white would make it yellow.)
+    """
+
+    _SPECTRA = {"D65": "D65", "D50": "D50", "A": "A", "F2": "FL2", "F11": "FL11"}
+    _OBSERVERS = {"2": "CIE 1931 2 Degree Standard Observer", "10": "CIE 1964 10 Degree Standard Observer"}
+
+    def __init__(self, path: str, meta: dict[str, tuple[str, int]]):
+        import colour
+
+        illuminant, line_i = meta.get("illuminant", ("D65", None))
+        observer, line_o = meta.get("observer", ("10", None))
+        if illuminant not in self._SPECTRA:
+            raise CsvImportError(path, line_i, "# illuminant", f"{illuminant!r} is not one of {', '.join(self._SPECTRA)}")
+        if observer not in self._OBSERVERS:
+            raise CsvImportError(path, line_o, "# observer", f"{observer!r} is not one of 2, 10")
+        shape = colour.SpectralShape(SPECTRAL_WAVELENGTHS_NM[0], SPECTRAL_WAVELENGTHS_NM[-1], 10)
+        self._colour = colour
+        self._cmfs = colour.MSDS_CMFS[self._OBSERVERS[observer]].copy().align(shape)
+        self._illuminant = colour.SDS_ILLUMINANTS[self._SPECTRA[illuminant]].copy().align(shape)
+        perfect = colour.SpectralDistribution(dict(zip(SPECTRAL_WAVELENGTHS_NM, [1.0] * len(SPECTRAL_WAVELENGTHS_NM))))
+        with colour.utilities.suppress_warnings(colour_runtime_warnings=True):
+            self._white = colour.XYZ_to_xy(colour.sd_to_XYZ(perfect, self._cmfs, self._illuminant) / 100.0)
+
+    def __call__(self, spectrum_percent: list[float]) -> tuple[float, float, float]:
+        c = self._colour
+        sd = c.SpectralDistribution(dict(zip(SPECTRAL_WAVELENGTHS_NM, [v / 100.0 for v in spectrum_percent])))
+        # colour-science notes that ASTM E308 interpolates the CMFs to 1 nm: expected, not news
+        with c.utilities.suppress_warnings(colour_runtime_warnings=True):
+            XYZ = c.sd_to_XYZ(sd, self._cmfs, self._illuminant) / 100.0  # Y = 1 for the perfect diffuser
+        L, a, b = c.XYZ_to_Lab(XYZ, self._white)
+        return round(float(L), 4), round(float(a), 4), round(float(b), 4)
+
+
 def read_csv(path: str | Path, paint_id: str | None = None, text: str | None = None) -> list[PaintFile]:
     """Read an instrument CSV export into validated paints (one per ``sample``, else one).
 
@@ -136,9 +178,6 @@ def read_csv(path: str | Path, paint_id: str | None = None, text: str | None = N
     rows = list(csv.reader(io.StringIO("\n".join(t for _, t in data)), dialect))
     header = [_ALIASES.get(h.strip().lower(), h.strip().lower()) for h in rows[0]]
     col = {h: k for k, h in enumerate(header)}
-    for need in ("l", "a", "b"):
-        if need not in col:
-            raise CsvImportError(path, header_line, need.upper() if need == "l" else need, f"missing column; header is {rows[0]}")
     by_name = "geometry" in col
     if not by_name and not {"incidence", "aspecular"} <= col.keys():
         raise CsvImportError(path, header_line, "geometry", "needs a 'geometry' column or 'incidence' and 'aspecular' columns")
@@ -146,6 +185,11 @@ def read_csv(path: str | Path, paint_id: str | None = None, text: str | None = N
     if spectral and len(spectral) != len(_SPECTRAL):
         missing = [c.upper() for c in _SPECTRAL if c not in col]
         raise CsvImportError(path, header_line, missing[0], f"spectral columns need all of R400..R700 in 10 nm steps; missing {', '.join(missing)}")
+    has_lab = all(k in col for k in ("l", "a", "b"))
+    if not has_lab and not spectral:
+        need = next(k for k in ("l", "a", "b") if k not in col)
+        raise CsvImportError(path, header_line, need.upper() if need == "l" else need, f"missing column (and no R400..R700 to compute it from); header is {rows[0]}")
+    to_lab = None if has_lab else _SpectrumToLab(path, meta)
 
     groups: dict[str, list[tuple[int, dict]]] = {}
     for (number, _), row in zip(data[1:], rows[1:]):
@@ -161,16 +205,15 @@ def read_csv(path: str | Path, paint_id: str | None = None, text: str | None = N
             inc = _number(cell("incidence"), path, number, "incidence")
             asp = _number(cell("aspecular"), path, number, "aspecular")
             azi = _number(cell("azimuth"), path, number, "azimuth") if "azimuth" in col and cell("azimuth").strip() else 0.0
-        sample = {
-            "incidence": inc, "aspecular": asp, "azimuth": azi,
-            "L": _number(cell("l"), path, number, "L"),
-            "a": _number(cell("a"), path, number, "a"),
-            "b": _number(cell("b"), path, number, "b"),
-        }
-        if by_name:
-            sample["name"] = cell("geometry").strip()[:32]
+        sample = {"incidence": inc, "aspecular": asp, "azimuth": azi}
         if spectral:
             sample["spectrum"] = [_number(cell(c), path, number, c.upper()) for c in _SPECTRAL]
+        if has_lab:
+            sample.update(L=_number(cell("l"), path, number, "L"), a=_number(cell("a"), path, number, "a"), b=_number(cell("b"), path, number, "b"))
+        else:
+            sample.update(zip("Lab", to_lab(sample["spectrum"])))
+        if by_name:
+            sample["name"] = cell("geometry").strip()[:32]
         key = cell("sample").strip() if "sample" in col else ""
         groups.setdefault(key, []).append((number, sample))
     if not groups:

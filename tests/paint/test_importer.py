@@ -130,3 +130,19 @@ def test_angle_columns_tabs_and_aliases():
     (paint,) = read_csv("tabbed.csv", text=text)
     samples = paint.measurement.multi_angle[0].samples
     assert [(s.incidence, s.aspecular, s.azimuth) for s in samples] == [(45, 15, 0), (45, 25, 90)]
+
+
+def test_spectra_without_lab_columns_are_converted_with_colour_science(data_dir):
+    """Lab computed from R400..R700 (ASTM E308 10 nm weights, D65 / 10 deg) matches the Lab
+    the three-angle file states for the same spectra (computed there by 1 nm integration)."""
+    (spectral,) = read_csv(data_dir / "solid_red_spectral_only.csv")
+    (stated,) = read_csv(data_dir / "solid_red_3angle.csv")
+    for s, t in zip(spectral.measurement.multi_angle[0].samples, stated.measurement.multi_angle[0].samples):
+        assert s.name == t.name and s.spectrum == t.spectrum
+        assert C.delta_E_2000([s.L, s.a, s.b], [t.L, t.a, t.b]) < 0.2
+    white = "# kind: solid\ngeometry," + ",".join(f"R{nm}" for nm in range(400, 701, 10)) + "\n45as45," + ",".join(["100"] * 31) + "\n"
+    for illuminant in ("D65", "D50", "A", "F2", "F11"):
+        (paint,) = read_csv("white.csv", text=f"# illuminant: {illuminant}\n" + white)
+        s = paint.measurement.multi_angle[0].samples[0]
+        assert abs(s.L - 100.0) < 0.01 and abs(s.a) < 0.5 and abs(s.b) < 0.5  # the white is white
+    _refused("# illuminant: D99\n" + white, 1, "# illuminant", "is not one of")
