@@ -35,19 +35,34 @@ TIERS: tuple[str, ...] = ("full", "no-flakes", "no-peel", "merged")
 #: difference, so a tier switch during a zoom is not seen.
 TIER_DELTA_E_BUDGET = 0.5
 
-#: Flakes stay while a flake covers at least this fraction of a pixel. Flake textures are
-#: mipmapped to mean 1, so below it the flake field has averaged out; see MEASUREMENTS.
-FLAKE_MIN_PX = 0.25
-#: Orange peel stays while one wavelength spans at least this many pixels (a 2-pixel wave is
-#: the Nyquist limit; below it the mipmapped slope texture averages to zero tilt).
+#: Flakes stay while one flake spans at least this many pixels: flakes.FADE_PX_LO, where the
+#: shader's own glint fade reaches zero (F_flake = 1 exactly), so dropping them below it changes
+#: no pixel. Measured: no-flakes against full is ΔE00 0.000 at every distance in MEASUREMENTS.
+FLAKE_MIN_PX = 0.5
+#: Orange peel stays while its dominant wavelength spans at least this many pixels (2: the
+#: Nyquist limit; below it the mipmapped normal map averages toward the flat normal). The
+#: measured mean cost of dropping it is small everywhere (<= 0.064 ΔE00 mean, p95 <= 0.22 at
+#: 1.5 m), far inside the budget: the threshold keeps the wavy reflections where they can be
+#: resolved rather than being forced by the mean error.
 PEEL_MIN_PX = 2.0
-#: Below this many pixels per metre (a 4.7 m car under ~90 pixels long) the merged texture's
-#: error against the per-pixel path stays under the budget; see MEASUREMENTS.
-MERGED_BELOW_PPM = 20.0
+#: Below this many pixels per metre (a 4.6 m car under ~46 pixels long) the merged texture
+#: replaces per-pixel shading. Measured mean ΔE00 merged vs full (3 paints, MEASUREMENTS):
+#: 0.92-1.06 at 23.8 px/m, 0.49-0.56 at 11.4 px/m, 0.35-0.87 at 5.7 px/m: the budget is
+#: crossed near 11 px/m; 10 leaves a margin.
+MERGED_BELOW_PPM = 10.0
 
-#: The measurements behind the thresholds: (what, setting, result). Filled in by
-#: ``measure_tier_error`` runs; each line says the scene, paints and machine.
-MEASUREMENTS: tuple[tuple[str, str, str], ...] = ()
+#: The measurements behind the thresholds (``measure_tier_error``: built-in car, default camera
+#: direction and lights, 320 x 180, explicit lights, showroom; paints blue-metallic,
+#: silver-metallic, white-pearl; 2-core CPU, llvmpipe; 2026-12-13). Mean ΔE00 against 'full',
+#: range over the three paints, at distance (px/m):
+MEASUREMENTS: tuple[tuple[str, str, str], ...] = (
+    ("no-flakes", "0.6 .. 200 m (476 .. 1.4 px/m)", "0.000 everywhere (flakes faded below 0.5 px)"),
+    ("no-peel", "0.6 / 1.5 / 3 / 6 m", "0.002-0.015 / 0.014-0.064 / 0.004-0.022 / 0.001-0.007"),
+    ("no-peel", "12 m and beyond", "<= 0.002"),
+    ("merged", "1.5 / 3 / 6 m (190 / 95 / 48 px/m)", "1.8-5.3 / 2.9-3.9 / 1.5-2.2"),
+    ("merged", "12 / 25 / 50 / 100 m (24 / 11 / 5.7 / 2.9 px/m)", "0.92-1.06 / 0.49-0.56 / 0.35-0.87 / 0.12"),
+    ("merged", "200 m (1.4 px/m, 7 pixels)", "0.6-1.3 (silhouette pixels only)"),
+)
 
 
 def validate_tier(tier: str) -> str:
@@ -88,3 +103,32 @@ def resolve_tier(requested: str, ppm: float, flake_size_m: float, peel_wavelengt
     if requested == "auto":
         return choose_tier(ppm, flake_size_m, peel_wavelength_m)
     return validate_tier(requested)  # type: ignore[return-value]
+
+
+def measure_tier_error(renderer, paint_ids, distances_m, size=(320, 180), light_mode="explicit") -> list[dict]:
+    """ΔE00 (display-referred, float) of each cheaper tier against 'full', per paint and distance.
+
+    The built-in car, default camera direction and lights, the car centred; the mask is the
+    pixels that show paint in the full render. Returns one dict a (paint, distance) with the
+    projected size and each tier's mean / p95 ΔE00.
+    """
+    from server.paint import colorimetry
+    from server.render.gbuffer import render_gbuffer
+    from server.scene import SceneState
+
+    rows = []
+    for paint_id in paint_ids:
+        for distance in distances_m:
+            base = SceneState(paints=[paint_id], mesh="car", light_mode=light_mode,
+                              camera={"distance_m": float(distance), "target_m": (0.0, 0.7, 0.0)},
+                              viewport={"width_px": size[0], "height_px": size[1]})
+            mask = render_gbuffer(renderer, base, size=size).mask
+            full = colorimetry.display_encode(renderer.render_linear(base.model_copy(update={"lod": "full"}), size=size)[..., :3])
+            row = {"paint": paint_id, "distance_m": float(distance), "ppm": pixels_per_metre(distance, base.camera.fov_deg, size[1]),
+                   "pixels": int(mask.sum())}
+            for tier in TIERS[1:]:
+                image = colorimetry.display_encode(renderer.render_linear(base.model_copy(update={"lod": tier}), size=size)[..., :3])
+                stats = colorimetry.image_delta_E(image, full, mask)
+                row[tier] = {"mean": round(stats.mean, 3), "p95": round(stats.p95, 3)}
+            rows.append(row)
+    return rows

@@ -117,6 +117,9 @@ void flake_terms(Flake f, vec3 N, vec3 V, vec3 L, out float g_sum, out float G_s
 
 // F_flake = 1 - a + a c g~ / G~ : mean exactly 1 over every level at every geometry (flakes.py).
 float flake_factor(Flake f, vec3 N, vec3 V, vec3 L) {
+    // faded out (footprint under FADE_PX_LO, the usual case beyond arm's length): exactly 1,
+    // without the four lobe evaluations and fetches per light
+    if (f.a <= 0.0) return 1.0;
     float g_sum, G_sum;
     flake_terms(f, N, V, L, g_sum, G_sum);
     return G_sum > 0.0 ? 1.0 - f.a + f.a * f.c * g_sum / G_sum : 1.0;
