@@ -18,11 +18,12 @@ def test_pixels_per_metre_follows_the_projection():
 def test_tiers_drop_features_monotonically_with_distance():
     order = {tier: i for i, tier in enumerate(lod.TIERS)}
     previous = 0
-    for distance in (0.05, 0.2, 0.5, 1, 2, 5, 10, 30, 100, 300, 1e6):
+    for distance in (0.02, 0.05, 0.2, 0.5, 1, 2, 5, 10, 30, 100, 300, 1e6):
         tier = lod.choose_tier(lod.pixels_per_metre(distance, 35.0, 720), flake_size_m=20e-6, peel_wavelength_m=3.8e-3)
         assert order[tier] >= previous, f"{tier} at {distance} m is richer than the tier nearer the camera"
         previous = order[tier]
-    assert lod.choose_tier(lod.pixels_per_metre(0.05, 35.0, 720), 20e-6, 3.8e-3) == "full"
+    # a 20 um flake spans 1.1 px at 2 cm from a 720-line camera: flakes are drawn
+    assert lod.choose_tier(lod.pixels_per_metre(0.02, 35.0, 720), 20e-6, 3.8e-3) == "full"
     assert lod.choose_tier(lod.pixels_per_metre(300.0, 35.0, 720), 20e-6, 3.8e-3) == "merged"
 
 
