@@ -68,6 +68,58 @@ def dense_inplane_paint(paint, truth):
     return paint.model_copy(update={"measurement": Measurement(goniometric=table)})
 
 
+def _coat_transmission(NoL, NoV, ior: float) -> np.ndarray:
+    """(1 - F(N.L)) (1 - F(N.V)): the share of the basecoat's light that crosses the coat twice."""
+    from server.paint.truth.fresnel import fresnel_dielectric
+
+    return (1.0 - fresnel_dielectric(NoL, ior)) * (1.0 - fresnel_dielectric(NoV, ior))
+
+
+def coat_factored_paint(paint):
+    """A proposal, not a product path: the paint with every sample divided by its coat
+    transmission T = (1 - F(theta_i)) (1 - F(theta_o)) at the paint's clearcoat IOR, so that the
+    table holds R / T and the shader multiplies T back from the exact N.L, N.V. T depends on
+    theta_i and theta_o separately, which neither (theta_h, theta_d) nor (theta, alpha) can hold."""
+    from server.paint.geometry import instrument_vectors
+
+    n = paint.clearcoat.ior
+
+    def fix(samples, incidence, aspecular, azimuth):
+        N, V, L = instrument_vectors(np.asarray(incidence), np.asarray(aspecular), np.asarray(azimuth))
+        T = _coat_transmission(np.sum(N * L, -1), np.sum(N * V, -1), n)
+        Lab = np.array([[x.L, x.a, x.b] for x in samples])
+        rgb = colorimetry.lab_to_linear_rgb(Lab, mapped=False) / T[:, None]
+        Lab2 = colorimetry.linear_rgb_to_lab(rgb)
+        return [x.model_copy(update={"L": float(l[0]), "a": float(l[1]), "b": float(l[2])}) for x, l in zip(samples, Lab2)]
+
+    m = paint.measurement
+    g = m.goniometric
+    inc = [x.incidence for x in g.samples]
+    gonio = g.model_copy(update={"samples": fix(g.samples, inc, [x.incidence - x.reception for x in g.samples], 0.0)})
+    sets = [
+        b.model_copy(update={"samples": fix(b.samples, [x.incidence for x in b.samples], [x.aspecular for x in b.samples],
+                                            [x.azimuth for x in b.samples])})
+        for b in m.multi_angle
+    ]
+    return paint.model_copy(update={"measurement": Measurement(goniometric=gonio, multi_angle=sets)})
+
+
+class CoatFactoredBRDF:
+    """R = T(N.L, N.V) * model(angles): the coat-factored table's shading."""
+
+    model, coat_ior = "coat-factored", None
+
+    def __init__(self, lookup, parametrisation: str, ior: float):
+        self._inner, self._ior = TableBRDF(lookup, parametrisation), ior
+
+    def reflectance(self, N, V, L):
+        T = _coat_transmission(np.sum(N * L, -1), np.sum(N * V, -1), self._ior)
+        return self._inner.reflectance(N, V, L) * T[..., None]
+
+    def to_spec(self):
+        return {"model": self.model}
+
+
 class TableBRDF:
     """A colour table (or an interpolated model) seen as a BRDF of (N, V, L), for the evaluator."""
 
@@ -129,8 +181,10 @@ def study(paint_ids, size: int, resolutions) -> dict:
         truth = truth_for(paint)
         t0 = time.perf_counter()
         truth_lab = _display_lab([evaluate(gb, truth, [l], view_direction=VIEW) for l in LIGHTS])
-        entry = {"truth": paint.source.truth["model"], "kind": paint.kind, "tables": {}, "model": {}, "dense_model": {}}
+        entry = {"truth": paint.source.truth["model"], "kind": paint.kind, "tables": {}, "model": {}, "dense_model": {},
+                 "coat_factored_model": {}}
         dense = dense_inplane_paint(paint, truth) if DENSE else None
+        factored = coat_factored_paint(paint) if DENSE else None
         print(f"[{k}/{len(paint_ids)}] {pid} ({entry['truth']}): truth rendered in {time.perf_counter() - t0:.1f} s", flush=True)
         for par, model_cls in (("hd", MeasurementModel), ("ta", ThetaAlphaModel)):
             t0 = time.perf_counter()
@@ -150,6 +204,12 @@ def study(paint_ids, size: int, resolutions) -> dict:
                 print(f"    {par} dense in-plane model  mean {d['mean']:5.2f}  p95 {d['p95']:5.2f}  "
                       f"in-plane {d['in_plane_mean']:.2f}  out-of-plane {d['out_of_plane_mean']:.2f}  ({time.perf_counter() - t0:.1f} s)",
                       flush=True)
+            if factored is not None:
+                brdf_f = CoatFactoredBRDF(model_cls.from_paint(factored).reflectance, par, paint.clearcoat.ior)
+                lab_f = _display_lab([evaluate(gb, brdf_f, [l], view_direction=VIEW) for l in LIGHTS])
+                entry["coat_factored_model"][par] = f = _pooled_stats(lab_f, truth_lab, masks, planes)
+                print(f"    {par} coat-factored model (proposal)  mean {f['mean']:5.2f}  p95 {f['p95']:5.2f}  "
+                      f"in-plane {f['in_plane_mean']:.2f}  out-of-plane {f['out_of_plane_mean']:.2f}", flush=True)
             entry["tables"][par] = {}
             for n in resolutions:
                 t0 = time.perf_counter()
@@ -184,11 +244,12 @@ def _summary(results, resolutions) -> dict:
             key: float(np.mean([r["model"][par][key] for r in results.values()]))
             for key in ("mean", "p95", "in_plane_mean", "out_of_plane_mean")
         }
-        if all(r["dense_model"] for r in results.values()):
-            out[par]["dense_model"] = {
-                key: float(np.mean([r["dense_model"][par][key] for r in results.values()]))
-                for key in ("mean", "p95", "in_plane_mean", "out_of_plane_mean")
-            }
+        for extra in ("dense_model", "coat_factored_model"):
+            if all(r[extra] for r in results.values()):
+                out[par][extra] = {
+                    key: float(np.mean([r[extra][par][key] for r in results.values()]))
+                    for key in ("mean", "p95", "in_plane_mean", "out_of_plane_mean")
+                }
     return out
 
 
@@ -267,8 +328,9 @@ def heatmap(pid: str, size: int, path: Path, resolution: int = 256, light: Light
 def markdown_table(doc: dict) -> str:
     """The per-paint table of docs/paint-model.md: ΔE00 mean / p95 against the truth."""
     res = doc["resolutions"]
-    head = "| paint (truth) | param | " + " | ".join(str(n) for n in res) + " | no texture | dense in-plane, no texture |"
-    rule = "|---|---|" + "---|" * (len(res) + 2)
+    head = ("| paint (truth) | param | " + " | ".join(str(n) for n in res)
+            + " | no texture | dense in-plane, no texture | coat-factored, no texture |")
+    rule = "|---|---|" + "---|" * (len(res) + 3)
     lines = [head, rule]
     for pid, r in doc["paints"].items():
         for par in PARAMETRISATIONS:
@@ -276,14 +338,18 @@ def markdown_table(doc: dict) -> str:
             m = r["model"][par]
             d = r["dense_model"].get(par)
             dense = f"{d['mean']:.2f} / {d['p95']:.2f}" if d else "-"
-            lines.append(f"| {pid} ({r['truth']}) | {par} | " + " | ".join(cells) + f" | {m['mean']:.2f} / {m['p95']:.2f} | {dense} |")
+            f = r.get("coat_factored_model", {}).get(par)
+            fac = f"{f['mean']:.2f} / {f['p95']:.2f}" if f else "-"
+            lines.append(f"| {pid} ({r['truth']}) | {par} | " + " | ".join(cells) + f" | {m['mean']:.2f} / {m['p95']:.2f} | {dense} | {fac} |")
     summ = doc["summary_mean_over_paints"]
     for par in PARAMETRISATIONS:
         cells = [f"**{summ[par][str(n)]['mean']:.2f} / {summ[par][str(n)]['p95']:.2f}**" for n in res]
         d = summ[par].get("dense_model")
         dense = f"**{d['mean']:.2f} / {d['p95']:.2f}**" if d else "-"
+        f = summ[par].get("coat_factored_model")
+        fac = f"**{f['mean']:.2f} / {f['p95']:.2f}**" if f else "-"
         lines.append(f"| **mean of {len(doc['paints'])} paints** | {par} | " + " | ".join(cells)
-                     + f" | **{summ[par]['model']['mean']:.2f} / {summ[par]['model']['p95']:.2f}** | {dense} |")
+                     + f" | **{summ[par]['model']['mean']:.2f} / {summ[par]['model']['p95']:.2f}** | {dense} | {fac} |")
     return "\n".join(lines)
 
 
@@ -293,7 +359,7 @@ def main(argv=None) -> int:
     ap.add_argument("--paints", nargs="*", help="paint ids (overrides --all)")
     ap.add_argument("--size", type=int, default=160, help="sphere image side, pixels")
     ap.add_argument("--resolutions", type=int, nargs="*", default=list(RESOLUTIONS))
-    ap.add_argument("--no-dense", action="store_true", help="skip the dense in-plane measurement rows")
+    ap.add_argument("--no-dense", action="store_true", help="skip the dense in-plane and coat-factored rows")
     ap.add_argument("--heatmap", default="silver-metallic", help="paint for docs/parametrisation_heatmap.png ('' for none)")
     ap.add_argument("--json", type=Path, default=REPO / "docs" / "results" / "parametrisation.json")
     ap.add_argument("--plot", type=Path, default=REPO / "docs" / "parametrisation.png")
@@ -330,6 +396,10 @@ def main(argv=None) -> int:
     if "dense_model" in summary["hd"]:
         print("dense in-plane measurement, no texture: " + ", ".join(
             f"{par} {summary[par]['dense_model']['mean']:.2f}/{summary[par]['dense_model']['p95']:.2f}" for par in PARAMETRISATIONS))
+    if "coat_factored_model" in summary["hd"]:
+        print("coat-factored measurement (proposal), no texture: " + ", ".join(
+            f"{par} {summary[par]['coat_factored_model']['mean']:.2f}/{summary[par]['coat_factored_model']['p95']:.2f}"
+            for par in PARAMETRISATIONS))
     print("texture-only error (table vs the interpolated measurement it samples), mean / p95:")
     for par in PARAMETRISATIONS:
         row = "  ".join(f"{summary[par][str(n)]['texture_only_mean']:5.3f}/{summary[par][str(n)]['texture_only_p95']:5.3f}" for n in args.resolutions)
