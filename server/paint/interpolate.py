@@ -36,9 +36,12 @@ on theta_d (or theta), which one incidence does not even see. The model is there
   (the only place the result is C0 rather than C1).
 
 Thin-plate splines (scipy's RBFInterpolator default) were the alternative: they need a linear
-polynomial term, so they extrapolate linearly along theta_d from a single incidence and
-overshoot into the clip over most of the unmeasured domain; the split above keeps the
-unmeasured regions on measured values.
+polynomial term, so they extrapolate linearly (along theta_d from a single incidence) and leave
+the data range before the clip over much of the domain. Measured on the synthetic test paints
+(tests/paint/synthetic.py, same log space and metric, 129^2 grid), the fraction of the domain
+where some channel would be clipped: thin-plate 0.98 / 0.58 / 0.55 / 0.37 (ASTM three angles,
+MA-T6, MA-T12, goniometer), this model 0.00 / 0.00 / 0.22 / 0.16; so the clip, the one C0 step,
+is rarely reached.
 
 Duplicated geometries (within :data:`MERGE_TOLERANCE_DEG` in the model's own two angles) are
 merged into their mean; when their colours differ by more than :data:`CONFLICT_DELTA_E` the
