@@ -40,8 +40,8 @@ polynomial term, so they extrapolate linearly (along theta_d from a single incid
 the data range before the clip over much of the domain. Measured on the synthetic test paints
 (tests/paint/synthetic.py, same log space and metric, 129^2 grid), the fraction of the domain
 where some channel would be clipped: thin-plate 0.98 / 0.58 / 0.55 / 0.37 (ASTM three angles,
-MA-T6, MA-T12, goniometer), this model 0.00 / 0.00 / 0.22 / 0.16; so the clip, the one C0 step,
-is rarely reached.
+MA-T6, MA-T12, goniometer), this model 0.00 / 0.00 / 0.22 / 0.16: the clip, the one C0 step,
+is reached far less often (and never where one incidence leaves theta_d unknown).
 
 Duplicated geometries (within :data:`MERGE_TOLERANCE_DEG` in the model's own two angles) are
 merged into their mean; when their colours differ by more than :data:`CONFLICT_DELTA_E` the
