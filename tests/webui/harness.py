@@ -62,7 +62,10 @@ class ServerProcess:
         log = open(self.log_path, "ab")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "server", "serve", "--host", "127.0.0.1", "--port", str(self.port),
-             "--database", str(self.database), "--log-level", "warning"],
+             "--database", str(self.database), "--log-level", "warning",
+             # every test page opens a session; the page ends its own on pagehide, and this
+             # headroom covers a page that a failing test left behind
+             "--max-sessions", "64"],
             cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT,
         )  # fmt: skip
         deadline = time.monotonic() + SERVER_START_TIMEOUT_S

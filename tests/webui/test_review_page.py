@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import json
+import time
 
 import httpx
 import numpy as np
@@ -264,6 +265,17 @@ def test_detail_panel_shows_flop_chart_and_measurements(page, live_server):
     page.wait_for_selector("svg.flop-chart path[data-series=L]")
     assert page.locator("svg.flop-chart circle.L").count() >= 3
     assert page.inner_text("[data-flop-index]").strip() not in ("", "–")
+
+
+def test_closing_the_page_ends_its_session(page, live_server):
+    open_review(page, live_server.url)
+    session = page.evaluate("document.body.dataset.session")
+    assert httpx.get(f"{live_server.url}/api/sessions/{session}").status_code == 200
+    page.close(run_before_unload=True)
+    deadline = time.monotonic() + 5.0
+    while httpx.get(f"{live_server.url}/api/sessions/{session}").status_code != 404:
+        assert time.monotonic() < deadline, "the session outlived its page by 5 s"
+        time.sleep(0.1)
 
 
 def test_page_reconnects_after_the_server_restarts(page, live_server):

@@ -44,7 +44,23 @@ export class StreamClient {
   }
 
   async start() {
+    // Leaving the page ends the session, so its renderer resources are freed at once rather than
+    // after the server's idle timeout (keepalive lets the request outlive the page).
+    window.addEventListener('pagehide', () => this.end());
+    window.addEventListener('pageshow', (e) => {
+      // back from the back-forward cache: the session was ended on the way out, start anew
+      if (e.persisted) { this.stopped = false; this.sessionId = null; this.connect(); }
+    });
     await this.connect();
+  }
+
+  end() {
+    this.stopped = true;
+    clearTimeout(this.retryTimer);
+    if (this.ws) this.ws.close(1000, 'page closed');
+    if (this.sessionId) {
+      fetch(`/api/sessions/${encodeURIComponent(this.sessionId)}`, { method: 'DELETE', keepalive: true }).catch(() => {});
+    }
   }
 
   /** Make sure a session exists on the server, then open its stream. */
