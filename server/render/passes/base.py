@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import moderngl
 import numpy as np
@@ -77,14 +78,23 @@ class FrameUniforms:
         return self.view_rot.round(6).tobytes()
 
 
+@lru_cache(maxsize=256)
+def _light_colours(ccts_K: tuple[float, ...]) -> np.ndarray:
+    # one vectorised colour-science call a light set; per light it cost ~2 ms of CPU a frame
+    # (64 lights: more than the GPU work of a merged frame)
+    return np.atleast_2d(colorimetry.cct_to_linear_rgb(np.asarray(ccts_K, dtype=np.float64)))
+
+
 def light_arrays(lights) -> tuple[np.ndarray, np.ndarray, int]:
     """(64, 4) directions, (64, 4) colour x irradiance, and the count, from ``scene.Light``s."""
     direction = np.zeros((MAX_LIGHTS, 4), np.float32)
     rgb = np.zeros((MAX_LIGHTS, 4), np.float32)
     lights = list(lights)[:MAX_LIGHTS]
-    for i, light in enumerate(lights):
-        direction[i, :3] = light.to_light()
-        rgb[i, :3] = colorimetry.cct_to_linear_rgb(light.cct_K) * light.irradiance
+    if lights:
+        colours = _light_colours(tuple(float(light.cct_K) for light in lights))
+        for i, light in enumerate(lights):
+            direction[i, :3] = light.to_light()
+            rgb[i, :3] = colours[i] * light.irradiance
     return direction, rgb, len(lights)
 
 
