@@ -35,11 +35,17 @@ D65_2 = colour.CCS_ILLUMINANTS["CIE 1931 2 Degree Standard Observer"]["D65"]
 #: Luminance weights of scene-linear RGB (the Y row of the sRGB RGB->XYZ matrix).
 LUMINANCE_WEIGHTS = np.asarray(SRGB.matrix_RGB_to_XYZ[1], dtype=np.float64)
 
+#: Paint-file illuminant names that colour-science spells differently.
+_COLOUR_SCIENCE_ILLUMINANT_NAMES = {"F2": "FL2", "F11": "FL11"}
+
+
 def illuminant_xy(illuminant: str = "D65", observer: str = "10") -> np.ndarray:
-    """Chromaticity of a measurement white (e.g. 'D50', '2')."""
+    """Chromaticity of a measurement white (paint-file names: 'D65', 'D50', 'A', 'F2', 'F11';
+    observer '2' or '10')."""
     name = "CIE 1964 10 Degree Standard Observer" if observer == "10" else "CIE 1931 2 Degree Standard Observer"
     try:
-        return np.asarray(colour.CCS_ILLUMINANTS[name][illuminant])
+        key = _COLOUR_SCIENCE_ILLUMINANT_NAMES.get(illuminant, illuminant)
+        return np.asarray(colour.CCS_ILLUMINANTS[name][key])
     except KeyError:
         raise ValueError(f"unknown illuminant {illuminant!r} for observer {observer!r}") from None
 

@@ -165,15 +165,9 @@ class DroppedSample:
 
 # --- sample collection ---------------------------------------------------------------------
 
-#: The schema's fluorescent illuminant names and colour-science's (CIE 15: FL2, FL11).
-_COLOUR_ILLUMINANT_NAMES = {"F2": "FL2", "F11": "FL11"}
-
-
 def block_white(illuminant: str, observer: str) -> np.ndarray:
     """CIE xy of a measurement block's white (schema names: D65, D50, A, F2, F11; '2' or '10')."""
-    # colorimetry.illuminant_xy looks names up in colour-science, which spells F2/F11 'FL2'/'FL11'
-    return colorimetry.illuminant_xy(_COLOUR_ILLUMINANT_NAMES.get(illuminant, illuminant), observer)
-
+    return colorimetry.illuminant_xy(illuminant, observer)
 
 
 @dataclass
