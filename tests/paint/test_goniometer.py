@@ -94,3 +94,10 @@ def test_in_plane_vectors_still_match_the_closed_form():
     N, V, L = instrument_vectors(45.0, asp)
     for a, b in zip(angles_from_vectors(N, V, L), inplane_angles(45.0, asp)):
         np.testing.assert_allclose(a, b, atol=1e-9)
+
+
+@pytest.mark.parametrize("name, count", [("ASTM-E2194", 3), ("MA68", 5), ("BYK-mac-i", 6), ("MA-T6", 6), ("MA-T12-in-plane", 11)])
+def test_every_named_set_measures(name, count):
+    block = goniometer.measure(SAMPLE_ABC, name)
+    assert len(block.samples) == count and all(np.isfinite([s.L, s.a, s.b]).all() for s in block.samples)
+    assert block.illuminant == "D65" and block.observer == "10"

@@ -120,3 +120,19 @@ def test_display_is_the_shared_transform():
     img = np.array([[[0.5, 0.2, 0.1], [4.0, 4.0, 4.0]]])
     np.testing.assert_array_equal(display(img), np.round(colorimetry.display_encode(img) * 255).astype(np.uint8))
     assert display(img, bits8=False).dtype == np.float64
+
+
+def test_sphere_gbuffer_is_a_unit_sphere_facing_the_viewer():
+    gb = sphere_gbuffer(64, radius=2.0)
+    n = gb.normal[gb.mask]
+    np.testing.assert_allclose(np.linalg.norm(n, axis=-1), 1.0, atol=1e-12)
+    assert np.all(n[:, 2] >= 0)  # every visible normal faces +Z
+    np.testing.assert_allclose(gb.position[gb.mask], 2.0 * n)
+    assert abs(gb.mask.mean() - math.pi / 4) < 0.02  # disk area / square area
+
+
+def test_gbuffer_shapes_are_checked():
+    with pytest.raises(ValueError, match="gbuffer"):
+        GBuffer(position=np.zeros((2, 2, 3)), normal=np.zeros((2, 3, 3)), mask=np.ones((2, 2), bool))
+    with pytest.raises(ValueError, match="eye"):
+        evaluate(sphere_gbuffer(4), WhiteLambert(), [], eye=[0, 0, 1], view_direction=[0, 0, 1])
