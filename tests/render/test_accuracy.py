@@ -68,8 +68,7 @@ def test_display_frame_matches_linear_frame(renderer):
     """The GLSL display transform mirrors colorimetry.display_encode: the 8-bit frame equals the
     float display of the linear frame to within rounding (1 code value, ΔE00 well below 0.5)."""
     state = _state("candy-red", "sphere")
-    frame = renderer.render(state, quality="still", labels=False)
-    # still frames are antialiased: compare on the interactive path's geometry, not MSAA edges
+    # the interactive tier (half the viewport, no MSAA) renders SIZE from a viewport twice as big
     state_1x = state.model_copy(update={"viewport": Viewport(width_px=SIZE[0] * 2, height_px=SIZE[1] * 2)})
     frame = renderer.render(state_1x, quality="interactive", labels=False)
     linear = renderer.render_linear(state, size=SIZE)
