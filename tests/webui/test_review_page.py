@@ -74,6 +74,23 @@ def test_resize_follows_the_window(page, live_server):
     assert (px.shape[1], px.shape[0]) == (vp["width_px"], vp["height_px"])
 
 
+def test_high_dpr_window_stays_within_the_servers_frame_limit(browser, live_server):
+    # a 1700 x 1000 window at devicePixelRatio 2: the canvas alone is ~1076 x 959 CSS px, which at
+    # ratio 2 is over the server's 2560 x 1600 max_frame_pixels; the page lowers the ratio instead
+    # of asking for a frame the server refuses
+    context = browser.new_context(viewport={"width": 1700, "height": 1000}, device_scale_factor=2)
+    try:
+        pg = context.new_page()
+        open_review(pg, live_server.url)
+        vp = state(pg)["viewport"]
+        area = vp["width_px"] * vp["height_px"] * vp["device_pixel_ratio"] ** 2
+        assert area <= 2560 * 1600
+        assert 1.9 <= vp["device_pixel_ratio"] < 2.0
+        assert pg.locator("#toast").is_hidden(), pg.inner_text("#toast")
+    finally:
+        context.close()
+
+
 def test_drag_orbits_and_changes_the_frame(page, live_server):
     open_review(page, live_server.url)
     pick(page, "webui-red")

@@ -10,6 +10,9 @@
 export const MAX_DPR = 2;
 /** server/scene.py MAX_FRAME_SIDE_PX: the renderer refuses a side longer than this. */
 export const MAX_FRAME_SIDE_PX = 4096;
+/** The server's max_frame_pixels (docs/api.md): the largest streamed frame, width x height x
+ *  devicePixelRatio^2; a bigger viewport is refused. */
+export const MAX_FRAME_PIXELS = 2560 * 1600;
 /** server/scene.py MAX_VIEWPORTS: at most four paints in one frame. */
 export const MAX_PAINTS = 4;
 

@@ -5,7 +5,7 @@
 import {
   CAMERA_PRESETS, KEY_ORBIT_DEG, KEY_ZOOM_FACTOR, ORBIT_DEG_PER_PX, WHEEL_ZOOM_PER_UNIT, orbit, pan, zoom,
 } from './camera.js';
-import { MAX_DPR, MAX_FRAME_SIDE_PX } from './state.js';
+import { MAX_DPR, MAX_FRAME_PIXELS, MAX_FRAME_SIDE_PX } from './state.js';
 
 /** After the last wheel or key input, 250 ms without another counts as "stopped moving"
  *  (a wheel notch train on a mouse repeats every ~30-100 ms). */
@@ -31,16 +31,19 @@ export class FrameView {
     mq.addEventListener('change', () => { this.syncViewport(); this.watchDpr(); }, { once: true });
   }
 
-  /** Viewport = the canvas's CSS size and devicePixelRatio (capped at MAX_DPR), shrunk so that
-   *  neither side of the frame exceeds MAX_FRAME_SIDE_PX device pixels. */
+  /** Viewport = the canvas's CSS size and devicePixelRatio (capped at MAX_DPR), within what the
+   *  server streams: no side over MAX_FRAME_SIDE_PX and no more than MAX_FRAME_PIXELS device pixels.
+   *  Over the area the ratio goes down first (toward 1: a big monitor at dpr 2), then the size
+   *  (the canvas stretches the frame to fill the view). */
   syncViewport() {
     const rect = this.canvas.getBoundingClientRect();
     if (rect.width < 2 || rect.height < 2) return;
     let dpr = Math.min(window.devicePixelRatio || 1, MAX_DPR);
     let w = Math.round(rect.width), h = Math.round(rect.height);
-    const over = Math.max(w * dpr, h * dpr) / MAX_FRAME_SIDE_PX;
-    if (over > 1) { w = Math.floor(w / over); h = Math.floor(h / over); }
-    dpr = Math.max(0.25, dpr);
+    if (w * h * dpr * dpr > MAX_FRAME_PIXELS) dpr = Math.max(Math.min(dpr, 1), Math.sqrt(MAX_FRAME_PIXELS / (w * h)));
+    const shrink = Math.min(1, Math.sqrt(MAX_FRAME_PIXELS / (w * h * dpr * dpr)), MAX_FRAME_SIDE_PX / (Math.max(w, h) * dpr));
+    if (shrink < 1) { w = Math.floor(w * shrink); h = Math.floor(h * shrink); }
+    dpr = Math.max(0.25, Math.floor(dpr * 100) / 100);  // two decimals: the share of a pixel nobody sees
     this.store.update({ viewport: { width_px: w, height_px: h, device_pixel_ratio: dpr } });
   }
 
