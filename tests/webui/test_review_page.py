@@ -9,6 +9,7 @@ from __future__ import annotations
 import io
 import json
 import time
+from pathlib import Path
 
 import httpx
 import numpy as np
@@ -18,7 +19,7 @@ from PIL import Image
 from server.paint.colorimetry import image_delta_E
 from tests.webui.colour import assert_shows
 from tests.webui.harness import frame_pixels, open_review, state, wait_still
-from tests.webui.paints import TEST_PAINTS, bad_paint_json
+from tests.webui.paints import bad_paint_json
 
 pytestmark = pytest.mark.browser
 
@@ -235,21 +236,32 @@ def test_link_reopens_the_same_state(page, live_server, browser):
         other.context.close()
 
 
-def test_bad_upload_shows_the_servers_error(page, live_server, tmp_path):
-    bad = json.dumps(bad_paint_json())
-    reply = httpx.post(live_server.url + "/api/paints", content=bad, headers={"content-type": "application/json"})
+BAD_CSV = Path(__file__).resolve().parents[1] / "data" / "malformed_lab.csv"
+
+
+@pytest.mark.parametrize("kind", ["json", "csv"])
+def test_bad_upload_shows_the_servers_error(page, live_server, tmp_path, kind):
+    if kind == "json":
+        path = tmp_path / "bad-paint.json"
+        path.write_text(json.dumps(bad_paint_json()))
+        reply = httpx.post(live_server.url + "/api/paints", content=path.read_bytes(), headers={"content-type": "application/json"})
+    else:
+        path = BAD_CSV  # a CSV export with 'n/a' where a* should be
+        reply = httpx.post(live_server.url + "/api/paints/import", files={"file": (path.name, path.read_bytes(), "text/csv")})
     assert 400 <= reply.status_code < 500
     open_review(page, live_server.url)
-    path = tmp_path / "bad-paint.json"
-    path.write_text(bad)
     page.set_input_files("#upload-file", str(path))
     page.click("#upload-submit")
     page.wait_for_selector("#upload-result[data-outcome=error]")
     shown = page.inner_text("#upload-result")
     detail = reply.json()["detail"]
-    reasons = [d["reason"] if isinstance(d, dict) else str(d) for d in detail] if isinstance(detail, list) else [str(detail)]
-    for reason in reasons:
+    problems = detail if isinstance(detail, list) else [{"reason": str(detail)}]
+    assert problems
+    for problem in problems:
+        reason = problem["reason"] if isinstance(problem, dict) else str(problem)
         assert reason in shown, f"the page does not show the server's reason {reason!r}:\n{shown}"
+        if isinstance(problem, dict) and problem.get("field"):
+            assert problem["field"] in shown
     assert str(reply.status_code) in shown
 
 
