@@ -322,3 +322,27 @@ def test_page_reconnects_after_the_server_restarts(page, live_server):
     assert page.evaluate("document.body.dataset.session") != session
     assert not page.locator("#conn-banner").is_visible()
     wait_still(page)
+
+
+def test_controls_are_labelled_and_reachable_by_keyboard(page, live_server):
+    open_review(page, live_server.url)
+    page.wait_for_selector("button.pick")
+    unnamed = page.evaluate(
+        """() => [...document.querySelectorAll('button, input, select, canvas, [role=slider]')]
+                 .filter((e) => e.offsetParent !== null || e.id === 'frame')
+                 .filter((e) => { const name = e.getAttribute('aria-label') || e.textContent.trim()
+                                   || (e.labels && [...e.labels].map((l) => l.textContent.trim()).join(''));
+                                  return !name; })
+                 .map((e) => e.outerHTML.slice(0, 80))"""
+    )
+    assert not unnamed, f"controls without an accessible name: {unnamed}"
+    # Tab order reaches the view, the toolbar and the catalog, and the view takes keys
+    seen = set()
+    for _ in range(60):
+        page.keyboard.press("Tab")
+        seen.add(page.evaluate("document.activeElement.id || document.activeElement.dataset.paint || document.activeElement.dataset.cameraPreset || ''"))
+    assert {"frame", "catalog-search", "snapshot", "front34"} <= seen, seen
+    page.focus("#frame")
+    az = state(page)["camera"]["azimuth_deg"]
+    page.keyboard.press("ArrowRight")
+    page.wait_for_function(f"window.clearcoat.store.get().camera.azimuth_deg !== {az}")

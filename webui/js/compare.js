@@ -104,7 +104,9 @@ export class Compare {
       el('button', { type: 'button', 'aria-label': `Remove ${this.name(id)} from the comparison`, onclick: () => this.toggle(id, false) }, '×'))));
     this.hint.textContent = this.ids.length < 2 ? 'Tick 2–4 paints in the catalog to compare them.'
       : s.layout.kind === 'grid' && this.ids.length === 3 ? 'A grid shows 2 or 4 paints: add a fourth to see all three.'
-        : s.layout.kind === 'wipe' && this.ids.length > 2 ? 'The wipe shows A and B; the grid shows all.' : 'One camera and one light for every paint.';
+        : s.layout.kind === 'wipe' && this.ids.length > 2 ? 'The wipe shows A and B; the grid shows all.'
+          : s.layout.kind === 'single' ? 'Wipe or Grid shows the ticked paints side by side.'
+            : 'One camera and one light for every paint. Click a paint in the catalog for its detail.';
     this.renderLabels(s);
   }
 

@@ -181,7 +181,11 @@ export class StreamClient {
     let msg;
     try { msg = JSON.parse(text); } catch { return; }
     if (msg.type === 'error') {
-      if (msg.field === 'session_id' && /took over/.test(msg.reason || '')) this.takenOver = true;
+      if (msg.field === 'session_id') {
+        // the session is gone or taken: the connection banner says what happens next
+        if (/took over/.test(msg.reason || '')) this.takenOver = true;
+        return;
+      }
       this.hooks.onServerError(msg);
     } else if (msg.type === 'state' && msg.state) {
       this.hooks.onServerState?.(msg.state);  // changed through PATCH /api/sessions/{id}
