@@ -346,3 +346,39 @@ def test_controls_are_labelled_and_reachable_by_keyboard(page, live_server):
     az = state(page)["camera"]["azimuth_deg"]
     page.keyboard.press("ArrowRight")
     page.wait_for_function(f"window.clearcoat.store.get().camera.azimuth_deg !== {az}")
+
+
+def test_pinch_zooms_and_two_fingers_pan(browser, live_server):
+    context = browser.new_context(viewport={"width": 1200, "height": 720}, has_touch=True)
+    try:
+        pg = context.new_page()
+        open_review(pg, live_server.url)
+        cam0 = state(pg)["camera"]
+        box = pg.locator("#frame").bounding_box()
+        cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+        cdp = context.new_cdp_session(pg)
+
+        def touch(kind, points):
+            cdp.send("Input.dispatchTouchEvent", {"type": kind, "touchPoints": [{"x": x, "y": y, "id": i} for i, (x, y) in enumerate(points)]})
+
+        # fingers 100 px apart spread to 200 px: the view zooms in by half the distance
+        touch("touchStart", [(cx - 50, cy), (cx + 50, cy)])
+        for step in range(1, 11):
+            touch("touchMove", [(cx - 50 - 5 * step, cy), (cx + 50 + 5 * step, cy)])
+        touch("touchEnd", [])
+        pg.wait_for_function("!window.clearcoat.store.get().interacting")
+        cam1 = state(pg)["camera"]
+        assert cam1["distance_m"] == pytest.approx(cam0["distance_m"] / 2, rel=0.1)
+        assert cam1["azimuth_deg"] == pytest.approx(cam0["azimuth_deg"], abs=1.0)
+        # two fingers moving together pan: the target moves, the distance stays
+        touch("touchStart", [(cx - 50, cy), (cx + 50, cy)])
+        for step in range(1, 11):
+            touch("touchMove", [(cx - 50, cy + 8 * step), (cx + 50, cy + 8 * step)])
+        touch("touchEnd", [])
+        pg.wait_for_function("!window.clearcoat.store.get().interacting")
+        cam2 = state(pg)["camera"]
+        assert cam2["target_m"][1] > cam1["target_m"][1]
+        assert cam2["distance_m"] == pytest.approx(cam1["distance_m"], rel=0.02)
+        wait_still(pg)
+    finally:
+        context.close()
