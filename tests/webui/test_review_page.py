@@ -17,9 +17,9 @@ import pytest
 from PIL import Image
 
 from server.paint.colorimetry import image_delta_E
-from tests.webui.colour import assert_shows
+from tests.webui.colour import HUE_TOLERANCE_DEG, assert_shows, hue_difference, seen_hue
 from tests.webui.harness import frame_pixels, open_review, state, wait_still
-from tests.webui.paints import bad_paint_json
+from tests.webui.paints import bad_paint_json, hue_deg
 
 pytestmark = pytest.mark.browser
 
@@ -282,6 +282,22 @@ def test_upload_of_a_good_paint_adds_it(page, live_server, tmp_path):
     page.wait_for_function("window.clearcoat.store.get().paints[0] === 'webui-uploaded'")
     wait_still(page)
     assert_shows(frame_pixels(page), "webui-red")
+
+
+def test_upload_of_an_instrument_csv_adds_the_paint(page, live_server):
+    csv = Path(__file__).resolve().parents[1] / "data" / "solid_red_3angle.csv"  # id test-red-solid
+    httpx.delete(live_server.url + "/api/paints/test-red-solid")
+    open_review(page, live_server.url)
+    page.set_input_files("#upload-file", str(csv))
+    page.click("#upload-submit")
+    page.wait_for_selector("#upload-result[data-outcome=ok]")
+    assert "Test Red Solid" in page.inner_text("#upload-result")
+    page.wait_for_function("window.clearcoat.store.get().paints[0] === 'test-red-solid'")
+    wait_still(page)
+    # the export's 45as15 row: L* 44.58, a* 43.19, b* 29.76
+    hue, n = seen_hue(frame_pixels(page))
+    assert n > 0.01 * page.evaluate("document.getElementById('frame').width * document.getElementById('frame').height")
+    assert hue_difference(hue, hue_deg(43.19, 29.76)) <= HUE_TOLERANCE_DEG
 
 
 def test_detail_panel_shows_flop_chart_and_measurements(page, live_server):

@@ -18,7 +18,8 @@ export class Upload {
     try {
       const isCsv = /\.csv$/i.test(file.name) || file.type === 'text/csv';
       const r = isCsv ? await api.importCsv(file) : await api.createPaint(await file.text());
-      const paint = r.paint ?? r;
+      // POST /api/paints answers one PaintPublic, the CSV import a list {data: [PaintPublic]}
+      const paint = r.data?.[0] ?? r.paint ?? r;
       this.show('ok', `Added “${paint.name ?? paint.id}”.`);
       this.onAdded(paint);
     } catch (err) {
