@@ -19,7 +19,7 @@ vec2 planar_uv_m(vec3 P, int axis) {
 }
 
 #if defined PEEL
-uniform sampler2D u_peel_normal;  // tangent-space unit normal (x along u, y along v), peel.normal_map
+uniform sampler2D u_peel_normal;  // RG: slopes (dh/du, dh/dv) = -n.xy / n.z of peel.normal_map
 uniform float u_peel_tile_m;      // metres per tile side
 
 // Orange peel: the tangent-space normal of the height field, expressed in the frame of the
@@ -30,8 +30,9 @@ vec3 peel_normal(vec3 P, vec3 N) {
     vec3 W = axis == 2 ? vec3(0, 1, 0) : (axis == 0 ? vec3(0, 1, 0) : vec3(0, 0, 1));
     vec3 T = safe_normalize(U - dot(U, N) * N, U);
     vec3 B = safe_normalize(W - dot(W, N) * N, W);
-    vec3 n = texture(u_peel_normal, planar_uv_m(P, axis) / u_peel_tile_m).xyz;
-    return safe_normalize(n.x * T + n.y * B + n.z * N, N);
+    // normalize(-s.x T - s.y B + N) is the direction of the map's n.x T + n.y B + n.z N
+    vec2 slope = texture(u_peel_normal, planar_uv_m(P, axis) / u_peel_tile_m).rg;
+    return safe_normalize(N - slope.x * T - slope.y * B, N);
 }
 #endif
 
@@ -66,13 +67,17 @@ Flake flake_sample(vec3 P, vec3 N) {
     float rho = max(length(dFdx(texels)), length(dFdy(texels)));
     float lod = log2(max(rho, 1e-8));
     f.k = clamp(int(floor(lod + 0.5)), 0, u_flake_level_count - 1);
-    int s = max(u_flake_size >> f.k, 1);
-    ivec2 cell = ivec2(floor(fract(uv) * float(s))) % s;
-    vec4 texel = texelFetch(u_flake_levels, cell, f.k);
-    f.n = texel.xyz;
-    f.c = texel.w;
     float px = u_flake_texels_per_flake * exp2(-lod);
     f.a = smoothstep(FADE_PX_LO, FADE_PX_HI, px) * u_flake_mix;
+    f.n = vec3(0.0, 0.0, 1.0);
+    f.c = 0.0;
+    if (f.a > 0.0) {  // faded flakes (F = 1 exactly) need no texel
+        int s = max(u_flake_size >> f.k, 1);
+        ivec2 cell = ivec2(floor(fract(uv) * float(s))) % s;
+        vec4 texel = texelFetch(u_flake_levels, cell, f.k);
+        f.n = texel.xyz;
+        f.c = texel.w;
+    }
     vec3 e = axis == 0 ? vec3(0, 0, 1) : vec3(1, 0, 0);
     f.T = safe_normalize(e - dot(e, N) * N, e);
     f.B = cross(N, f.T);

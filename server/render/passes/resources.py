@@ -96,6 +96,15 @@ def upload_flake_levels(ctx: moderngl.Context, levels: list[np.ndarray]) -> mode
     return texture
 
 
+def peel_slopes_from_normals(normal: np.ndarray) -> np.ndarray:
+    """(H, W, 2) height slopes (dh/du, dh/dv) from peel.normal_map's unit normals
+    normalize(-dh/du, -dh/dv, 1): s = -n.xy / n.z. Two channels instead of three (the fetch is
+    a third of a peel frame's fill on llvmpipe), and the mip average of slopes is the slope of
+    the averaged surface, where the average of unit normals is not a unit normal."""
+    n = np.asarray(normal, dtype=np.float64)
+    return -n[..., :2] / np.maximum(n[..., 2:3], 1e-6)
+
+
 def dominant_wavelength_m(peel) -> float:
     """Geometric-mean wavelength of the orange-peel band with the largest RMS slope, metres."""
     from server.paint.peel import BANDS_M
@@ -151,7 +160,7 @@ def upload_paint(ctx: moderngl.Context, paint_id: str, textures, flake_size_m: f
         gpu.peel_tile_m = float(peel.tile_m)
         gpu.peel_h_max = float(peel.h_max)
         gpu.peel_wavelength_m = dominant_wavelength_m(peel)
-        gpu.peel_normal = _texture_2d(ctx, peel.normal, repeat=True, mipmaps=True)
+        gpu.peel_normal = _texture_2d(ctx, peel_slopes_from_normals(peel.normal), repeat=True, mipmaps=True)
         emboss = np.asarray(peel.emboss, dtype=np.float32)
         gpu.peel_emboss = tuple(_texture_2d(ctx, emboss[i], repeat=True, mipmaps=True) for i in range(2))
     return gpu
