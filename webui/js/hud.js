@@ -44,8 +44,13 @@ export class Hud {
     this.bannerText.textContent = text;
   }
 
-  error(text) {
+  error(text) { this.show(text, 'error'); }
+
+  note(text) { this.show(text, 'note'); }
+
+  show(text, kind) {
     this.toast.textContent = text;
+    this.toast.className = `toast ${kind}`;
     this.toast.hidden = false;
     clearTimeout(this.toastTimer);
     this.toastTimer = setTimeout(() => { this.toast.hidden = true; }, TOAST_MS);

@@ -102,6 +102,7 @@ function boot() {
   // snapshot: the still frame at the view's full device-pixel size, as PNG
   $('snapshot').addEventListener('click', async () => {
     const [w, h] = view.framePixels();
+    stream.sendNow();  // a change still waiting for the next animation frame goes first
     try {
       const blob = await api.snapshot(stream.sessionId, w, h);
       const a = el('a', { href: URL.createObjectURL(blob), download: `clearcoat-${store.get().paints.join('-')}-${w}x${h}.png` });
@@ -125,7 +126,7 @@ function boot() {
   });
   $('share').addEventListener('click', async () => {
     history.replaceState(null, '', encodeHash(store.get()));
-    try { await navigator.clipboard.writeText(location.href); hud.error('Link copied: it reopens this view.'); }
+    try { await navigator.clipboard.writeText(location.href); hud.note('Link copied: it reopens this view.'); }
     catch { window.prompt('Copy this link; it reopens this view:', location.href); }
   });
   window.addEventListener('hashchange', () => {
