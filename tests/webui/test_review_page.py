@@ -398,3 +398,77 @@ def test_pinch_zooms_and_two_fingers_pan(browser, live_server):
         wait_still(pg)
     finally:
         context.close()
+
+
+def test_catalog_search_and_kind_filter(page, live_server):
+    open_review(page, live_server.url)
+    page.wait_for_selector('button.pick[data-paint="webui-red"]')
+    page.fill("#catalog-search", "Test Gre")
+    page.wait_for_function("document.querySelectorAll('button.pick').length === 1")
+    assert page.get_attribute("button.pick", "data-paint") == "webui-green"
+    page.fill("#catalog-search", "")
+    page.select_option("#catalog-kind", "solid")
+    page.wait_for_function("document.querySelectorAll('button.pick[data-paint^=webui-]').length === 4")
+    kinds = httpx.get(live_server.url + "/api/paints", params={"limit": 500}).json()["data"]
+    solids = {p["id"] for p in kinds if p["kind"] == "solid"}
+    shown = set(page.eval_on_selector_all("button.pick", "els => els.map((e) => e.dataset.paint)"))
+    assert shown == solids
+
+
+def test_exposure_brightens_the_car_by_the_tone_curve(page, live_server):
+    from server.paint.colorimetry import display_to_lab
+
+    open_review(page, live_server.url)
+    pick(page, "webui-red")
+    dark = frame_pixels(page)
+    page.fill("#exposure", "1")
+    page.dispatch_event("#exposure", "input")
+    page.dispatch_event("#exposure", "change")
+    page.wait_for_function("window.clearcoat.store.get().exposure_ev === 1")
+    wait_still(page)
+    bright = frame_pixels(page)
+    assert page.inner_text("#exposure-out").startswith("+1.0")
+    L_dark, L_bright = display_to_lab(dark)[..., 0], display_to_lab(bright)[..., 0]
+    paint = np.hypot(*display_to_lab(dark)[..., 1:].transpose(2, 0, 1)) > 15.0  # the red body
+    # +1 EV doubles scene-linear values; the body (L* ~25-45) lies below the tone curve's knee,
+    # where doubling Y raises L* by 116 (2^(1/3) - 1) (Y)^(1/3): at least ~10 L* for these tones
+    assert np.median(L_bright[paint] - L_dark[paint]) > 8.0
+
+
+def test_light_presets_and_the_light_editor(page, live_server):
+    open_review(page, live_server.url)
+    pick(page, "webui-blue")
+    showroom = frame_pixels(page)
+    page.click('button[data-light-preset="night"]')
+    page.wait_for_function("window.clearcoat.store.get().environment === 'night'")
+    wait_still(page)
+    s = state(page)
+    assert len(s["lights"]) == 3 and all(light["cct_K"] <= 4000 for light in s["lights"])
+    assert image_delta_E(showroom, frame_pixels(page)).mean > MOVED_DELTA_E
+    assert page.locator("#lights-editor fieldset").count() == 3
+    # the editor: keyboard on a slider changes that light only
+    page.focus("#light-0-irradiance")
+    before = s["lights"][0]["irradiance"]
+    page.keyboard.press("ArrowRight")
+    page.wait_for_function(f"window.clearcoat.store.get().lights[0].irradiance > {before}")
+    after = state(page)["lights"]
+    assert after[0]["irradiance"] == pytest.approx(before + 0.05) and after[1:] == s["lights"][1:]
+    page.click("#light-add")
+    page.wait_for_function("window.clearcoat.store.get().lights.length === 4")
+    page.click("#lights-editor fieldset:nth-child(4) button.remove")
+    page.wait_for_function("window.clearcoat.store.get().lights.length === 3")
+    wait_still(page)
+
+
+def test_quality_badge_and_stats_overlay(page, live_server):
+    open_review(page, live_server.url)
+    wait_still(page)
+    assert page.inner_text("#quality") == "Still"
+    page.click("#toggle-stats")
+    page.focus("#frame")
+    page.keyboard.press("ArrowLeft")
+    page.wait_for_function("document.getElementById('stats').textContent.includes('fps')")
+    text = page.inner_text("#stats")
+    assert "latency" in text and "KiB" in text and "render" in text
+    wait_still(page)
+    assert page.inner_text("#quality") == "Still"
