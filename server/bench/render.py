@@ -1,0 +1,191 @@
+"""``python -m server bench render``: render + readback frame rates of the built-in car.
+
+Rows (medians of repeated frames, each frame = draw + display pass + glReadPixels to a NumPy
+array, the work a streamed frame costs before JPEG encoding):
+
+* ``matrix``: 500 x 500 and 1280 x 720 x pass mode (single, multi, merged) x light mode
+  (explicit, vertex, spheremap) x lights (1, 4, 16, 64), full model, no AA; plus the quality
+  tiers (interactive: scale 0.5, no AA; still: full size, 4x MSAA).
+* ``table1``: the paper's Table 1 (sec. 3.3): 500 x 500, the car body, rows colour / + particles /
+  + correction / + environment / colour + orange peel + environment / all six, explicit and
+  sphere map (the paper's "sphere map" = our ``spheremap`` light mode with the environment as a
+  sphere map), 1 and 4 lights (16 and 64 added), multi-pass and single-pass; the paper's Hz beside.
+
+Writes ``docs/results/bench_render.json`` with the machine (CPU model, cores, GL_RENDERER).
+Figures depend on the machine and its load: quote them with the machine they came from.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from dataclasses import replace
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+DEFAULT_OUT = REPO / "docs" / "results" / "bench_render.json"
+
+#: The paper's Table 1 (Hz; Pentium III 800 MHz, GeForce 2 GTS, 500 x 500, ~52k triangles):
+#: row -> (explicit 1 light, explicit 4 lights, sphere map 1 light, sphere map 4 lights).
+PAPER_TABLE1 = {
+    "colour": (10.6, 3.9, 28.3, 28.3),
+    "colour+particles": (9.4, 3.7, 21.2, 21.2),
+    "colour+particles+correction": (7.7, 3.4, 6.1, 6.1),
+    "colour+particles+correction+environment": (7.7, 3.4, 6.1, 6.1),
+    "colour+peel+environment": (7.7, None, 6.1, None),
+    "all six": (6.1, None, 5.0, None),
+}
+#: row -> (flakes, correction pass, peel, environment)
+TABLE1_FEATURES = {
+    "colour": (False, False, False, False),
+    "colour+particles": (True, False, False, False),
+    "colour+particles+correction": (True, True, False, False),
+    "colour+particles+correction+environment": (True, True, False, True),
+    "colour+peel+environment": (False, False, True, True),
+    "all six": (True, True, True, True),
+}
+#: A paint with flakes and orange peel, so every Table 1 feature has textures behind it.
+BENCH_PAINT = "blue-metallic"
+
+
+def machine() -> dict:
+    cpu = platform.processor() or "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform()}
+
+
+def _lights(n: int):
+    from server.scene import Light
+
+    # a golden-angle spiral over the upper hemisphere, total irradiance about 2
+    return [Light(azimuth_deg=(137.5 * i) % 360.0 - 180.0, elevation_deg=10.0 + 70.0 * (i + 0.5) / n,
+                  irradiance=2.0 / n, cct_K=4000.0 + 50.0 * i) for i in range(n)]
+
+
+def time_frames(render, repeats: int, budget_s: float) -> dict:
+    """Median and spread of ``render()`` wall times (ms) after one warm-up frame."""
+    render()  # warm-up: shader compile, bake, light-map bake
+    times = []
+    start = time.perf_counter()
+    while len(times) < repeats and (len(times) < 3 or time.perf_counter() - start < budget_s):
+        t0 = time.perf_counter()
+        render()
+        times.append((time.perf_counter() - t0) * 1000.0)
+    median = statistics.median(times)
+    return {"ms_median": round(median, 2), "fps": round(1000.0 / median, 2), "ms_min": round(min(times), 2),
+            "ms_max": round(max(times), 2), "frames": len(times)}
+
+
+def run_matrix(renderer, sizes, light_counts, repeats, budget_s, log) -> list[dict]:
+    from server.scene import SceneState
+
+    rows = []
+    for width, height in sizes:
+        for passes in ("single", "multi", "merged"):
+            for light_mode in ("explicit", "vertex", "spheremap"):
+                if passes == "merged" and light_mode != "spheremap":
+                    continue  # merged is one baked texture: light mode does not apply
+                for n in light_counts:
+                    state = SceneState(paints=[BENCH_PAINT], mesh="car", lights=_lights(n),
+                                       viewport={"width_px": width, "height_px": height},
+                                       passes="single" if passes == "merged" else passes, light_mode=light_mode,
+                                       lod="merged" if passes == "merged" else "full")
+                    result = time_frames(lambda: renderer.render_at(state, (width, height), 1), repeats, budget_s)
+                    row = {"size": f"{width}x{height}", "passes": passes, "light_mode": light_mode, "lights": n,
+                           "tier": "full-res-noaa", **result}
+                    rows.append(row)
+                    log(row)
+    for width, height in sizes:
+        for tier in ("interactive", "still"):
+            state = SceneState(paints=[BENCH_PAINT], mesh="car", viewport={"width_px": width, "height_px": height}, lod="auto")
+            result = time_frames(lambda: renderer.render(state, quality=tier), repeats, budget_s)
+            row = {"size": f"{width}x{height}", "passes": "single", "light_mode": "explicit", "lights": len(state.lights),
+                   "tier": tier, "lod": list(renderer.last_tiers), **result}
+            rows.append(row)
+            log(row)
+    return rows
+
+
+def run_table1(renderer, light_counts, repeats, budget_s, log) -> list[dict]:
+    from server.scene import SceneState
+
+    rows = []
+    for row_name, (flakes, correction, peel, env) in TABLE1_FEATURES.items():
+        for mode in ("explicit", "sphere map"):
+            for n in light_counts:
+                for passes in ("multi", "single"):
+                    renderer.environment_kind = "sphere" if mode == "sphere map" else "cube"
+                    renderer.multi.correction_pass = correction
+                    renderer.feature_filter = lambda f: replace(
+                        f, flakes=f.flakes and flakes, peel=f.peel and peel, environment=f.environment if env else "none")
+                    state = SceneState(paints=[BENCH_PAINT], mesh="car", lights=_lights(n), viewport={"width_px": 500, "height_px": 500},
+                                       passes=passes, light_mode="spheremap" if mode == "sphere map" else "explicit", lod="full")
+                    result = time_frames(lambda: renderer.render_at(state, (500, 500), 1), repeats, budget_s)
+                    paper = PAPER_TABLE1[row_name]
+                    column = (0 if mode == "explicit" else 2) + (1 if n == 4 else 0)
+                    row = {"row": row_name, "mode": mode, "lights": n, "passes": passes,
+                           "paper_hz": paper[column] if n in (1, 4) else None, **result}
+                    rows.append(row)
+                    log(row)
+    renderer.feature_filter = None
+    renderer.multi.correction_pass = True
+    renderer.environment_kind = "cube"
+    return rows
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser("render", help="render+readback frame rates of the built-in car")
+    parser.add_argument("--part", choices=("all", "matrix", "table1"), default="all")
+    parser.add_argument("--repeats", type=int, default=7, help="frames timed per configuration (median)")
+    parser.add_argument("--budget-s", type=float, default=4.0, help="stop timing a configuration after this long (>= 3 frames)")
+    parser.add_argument("--quick", action="store_true", help="1 and 64 lights, 500x500 only (a smoke run)")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    parser.set_defaults(handler=run)
+
+
+def _print_row(row: dict) -> None:
+    keys = [k for k in ("size", "row", "mode", "passes", "light_mode", "lights", "tier") if k in row]
+    label = "  ".join(f"{row[k]}" for k in keys)
+    paper = f"  paper {row['paper_hz']} Hz" if row.get("paper_hz") else ""
+    print(f"{label:<70} {row['fps']:>7.1f} fps  {row['ms_median']:>8.1f} ms{paper}", flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    from server.render.context import create_context, renderer_name
+    from server.render.renderer import Renderer
+
+    ctx = create_context()
+    renderer = Renderer(ctx)
+    mesh = renderer.mesh("car")
+    info = {**machine(), "gl_renderer": renderer_name(ctx), "gl_version": ctx.info.get("GL_VERSION"),
+            "car_triangles": mesh.triangles, "paint": BENCH_PAINT,
+            "note": "render + display pass + readback to NumPy, medians; machine shared with other work while measured"}
+    print(f"machine: {info['cpu']}, {info['cores']} cores, {info['gl_renderer']}; car {mesh.triangles} triangles")
+    sizes = [(500, 500)] if args.quick else [(500, 500), (1280, 720)]
+    light_counts = (1, 64) if args.quick else (1, 4, 16, 64)
+    result: dict = {"machine": info, "matrix": [], "table1": []}
+    if args.out.exists():
+        try:
+            result.update({k: v for k, v in json.loads(args.out.read_text()).items() if k in ("matrix", "table1")})
+        except (ValueError, OSError):
+            pass
+    if args.part in ("all", "matrix"):
+        result["matrix"] = run_matrix(renderer, sizes, light_counts, args.repeats, args.budget_s, _print_row)
+    if args.part in ("all", "table1"):
+        result["table1"] = run_table1(renderer, light_counts, args.repeats, args.budget_s, _print_row)
+    result["machine"] = info
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1) + "\n")
+    print(f"wrote {args.out}")
+    renderer.release()
+    return 0
