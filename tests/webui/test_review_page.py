@@ -406,11 +406,12 @@ def test_catalog_search_and_kind_filter(page, live_server):
     page.fill("#catalog-search", "Test Gre")
     page.wait_for_function("document.querySelectorAll('button.pick').length === 1")
     assert page.get_attribute("button.pick", "data-paint") == "webui-green"
-    page.fill("#catalog-search", "")
-    page.select_option("#catalog-kind", "solid")
-    page.wait_for_function("document.querySelectorAll('button.pick[data-paint^=webui-]').length === 4")
     kinds = httpx.get(live_server.url + "/api/paints", params={"limit": 500}).json()["data"]
     solids = {p["id"] for p in kinds if p["kind"] == "solid"}
+    assert len(solids) < len(kinds)  # the filter has something to leave out
+    page.fill("#catalog-search", "")
+    page.select_option("#catalog-kind", "solid")
+    page.wait_for_function(f"document.querySelectorAll('button.pick').length === {len(solids)}")
     shown = set(page.eval_on_selector_all("button.pick", "els => els.map((e) => e.dataset.paint)"))
     assert shown == solids
 
