@@ -114,6 +114,12 @@ def warm_up(base_url: str) -> None:
         snap = httpx.get(f"{base_url}/api/sessions/{sid}/snapshot.png", params={"width": 320, "height": 200}, timeout=WARMUP_TIMEOUT_S)
         assert snap.status_code == 200, snap.text
     httpx.delete(f"{base_url}/api/sessions/{sid}", timeout=10.0)
+    # the page's own first paint (the server's default when the built-in catalog has it)
+    default = httpx.post(base_url + "/api/sessions", json={}, timeout=30.0)
+    if default.status_code == 201:
+        sid = default.json()["id"]
+        httpx.get(f"{base_url}/api/sessions/{sid}/snapshot.png", params={"width": 320, "height": 200}, timeout=WARMUP_TIMEOUT_S)
+        httpx.delete(f"{base_url}/api/sessions/{sid}", timeout=10.0)
     # swatches are rendered on the GL thread too, once per paint, then cached
     for pid in httpx.get(base_url + "/api/paints", params={"limit": 100}, timeout=30.0).json()["data"]:
         httpx.get(f"{base_url}/api/paints/{pid['id']}/swatch.png", timeout=WARMUP_TIMEOUT_S)
