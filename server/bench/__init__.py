@@ -11,6 +11,10 @@ import importlib
 BENCHES = {
     "render": "server.bench.render",
     "stream": "server.bench.stream",
+    "table1": "server.bench.table1",
+    "pareto": "server.bench.pareto",
+    "traffic": "server.bench.traffic",
+    "hardcases": "server.bench.hardcases",
 }
 
 

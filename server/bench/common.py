@@ -1,0 +1,89 @@
+"""What the speed-against-error benchmarks share: the machine, frame timing, ΔE00 of frames,
+result files (issue 6).
+
+Timing and the machine description come from :mod:`server.bench.render` (one definition of each
+in the project); this module adds the load average beside them, the display-referred ΔE00 of a
+rendered frame against the reference evaluator, and the JSON / markdown writers.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from server.bench.render import machine as _machine
+from server.bench.render import time_frames  # noqa: F401  (re-exported: one timing helper)
+from server.bench.render import _lights as spiral_lights  # noqa: F401  (the benchmark light sets)
+
+REPO = Path(__file__).resolve().parents[2]
+RESULTS = REPO / "docs" / "results"
+DOCS = REPO / "docs"
+
+
+def machine(ctx=None) -> dict:
+    """CPU, cores, Python, platform (bench.render.machine), the 1-minute load average and, with a
+    context, GL_RENDERER / GL_VERSION."""
+    info = _machine()
+    try:
+        info["load_average_1min"] = round(os.getloadavg()[0], 2)
+    except OSError:
+        pass
+    if ctx is not None:
+        from server.render.context import renderer_name
+
+        info["gl_renderer"] = renderer_name(ctx)
+        info["gl_version"] = ctx.info.get("GL_VERSION")
+    return info
+
+
+def machine_line(info: dict) -> str:
+    """'2-core AMD EPYC, llvmpipe (...), load 4.2': the words printed beside every figure."""
+    load = f", load average {info['load_average_1min']}" if "load_average_1min" in info else ""
+    return f"{info.get('cores')}-core {info.get('cpu')}, {info.get('gl_renderer', 'no GL')}{load}"
+
+
+def display(linear: np.ndarray) -> np.ndarray:
+    """Scene-linear (H, W, >=3) -> display-referred float RGB 0..1 (colorimetry.display_encode)."""
+    from server.paint import colorimetry
+
+    return colorimetry.display_encode(np.asarray(linear)[..., :3])
+
+
+def delta_E_stats(actual_display: np.ndarray, expected_display: np.ndarray, mask: np.ndarray) -> dict:
+    """ΔE00 mean / p95 / max over ``mask`` of two display-referred images (floats 0..1 or uint8)."""
+    from server.paint import colorimetry
+
+    a, b = (np.asarray(x, np.float64) / (255.0 if np.asarray(x).dtype == np.uint8 else 1.0)
+            for x in (actual_display, expected_display))
+    stats = colorimetry.image_delta_E(a, b, mask)
+    return {"mean": round(stats.mean, 3), "p95": round(stats.p95, 3), "max": round(stats.max, 2), "pixels": stats.pixels}
+
+
+def write_json(name: str, payload: dict) -> Path:
+    path = RESULTS / f"{name}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(payload, indent=1, default=float) + "\n")
+    return path
+
+
+def write_markdown(name: str, text: str) -> Path:
+    path = RESULTS / f"{name}.md"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text if text.endswith("\n") else text + "\n")
+    return path
+
+
+def markdown_table(header: list[str], rows: list[list]) -> str:
+    def cell(v):
+        if v is None:
+            return "-"
+        if isinstance(v, float):
+            return f"{v:.3g}" if abs(v) < 100 else f"{v:.0f}"
+        return str(v)
+
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
