@@ -80,6 +80,7 @@ def render_gbuffer(renderer, state: SceneState, size: tuple[int, int] | None = N
     ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
     ctx.depth_func = "<"
     mesh = renderer.mesh(state.mesh)
+    renderer._cull(mesh.cull_back_faces(state.camera.eye()))  # the same faces the frame drew
     program = renderer.programs.get(SHADER, {})
     index = np.full((height, width), -1, dtype=np.int64)
     cells = layout_cells(state.layout.kind, len(state.paints), width, height, state.layout.divider)
@@ -95,6 +96,7 @@ def render_gbuffer(renderer, state: SceneState, size: tuple[int, int] | None = N
     pos = np.frombuffer(position.read(), np.float32).reshape(height, width, 4)[::-1]
     nrm = np.frombuffer(normal.read(), np.float32).reshape(height, width, 4)[::-1]
     check_gl(ctx, "render_gbuffer")
+    ctx.disable(moderngl.CULL_FACE)
     park_framebuffer(ctx)
     for obj in (fbo, depth, position, normal):
         obj.release()

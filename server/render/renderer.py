@@ -297,6 +297,7 @@ class Renderer:
         environment = self.environment(state.environment)
         targets = self.compositor.targets(size, samples)
         self.compositor.begin(targets)
+        cull = mesh.cull_back_faces(state.camera.eye())
         cells = layout_cells(state.layout.kind, len(state.paints), size[0], size[1], state.layout.divider)
         self.last_tiers = []
         label_list = []
@@ -310,7 +311,7 @@ class Renderer:
             self.last_tiers.append(tier)
             self.compositor.cell(targets, cell)
             self._draw_paint(mesh, paint, environment, frame, self.features_for(state, paint, tier), tier,
-                             state.passes)
+                             state.passes, cull)
             if labels and state.layout.kind != "single":
                 label_list.append((getattr(self.paint_file(paint.paint_id), "name", paint.paint_id), cell.scissor))
         dividers = [cells[1].scissor[0]] if state.layout.kind == "wipe" else []
@@ -318,12 +319,26 @@ class Renderer:
                                * (size[1] / max(1, self.frame_size(state, "still")[1])))
         return targets
 
-    def _draw_paint(self, mesh, paint, environment, frame, features, tier, passes) -> None:
+    def _cull(self, cull: bool | None) -> None:
+        if cull is None:  # leave the caller's state (server/render/traffic.py draws this way)
+            return
+        if cull:
+            self.ctx.enable(moderngl.CULL_FACE)
+            self.ctx.cull_face = "back"
+            self.ctx.front_face = "ccw"
+        else:
+            self.ctx.disable(moderngl.CULL_FACE)
+
+    def _draw_paint(self, mesh, paint, environment, frame, features, tier, passes, cull: bool | None = None) -> None:
+        # bakes first: a bake binds its own framebuffer and state, the draw's state comes after
         if tier == "merged":
+            self.lightmaps.get("merged", paint, environment, frame)
+            self._cull(cull)
             self.merged.render(mesh, paint, environment, frame)
             return
         light_sphere = self.lightmaps.get("lights", paint, environment, frame) if features.light_mode == "spheremap" else None
         env_sphere = self.lightmaps.get("env", paint, environment, frame) if features.environment == "sphere" else None
+        self._cull(cull)
         if passes == "multi":
             self.multi.render(mesh, paint, environment, frame, features, light_sphere, env_sphere)
         else:
