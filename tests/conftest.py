@@ -23,11 +23,19 @@ def gl_context_session():
 @pytest.fixture
 def gl_ctx(gl_context_session):
     """The session's context, with no pending GL error before or after the test."""
+    import moderngl
+
+    from server.render.context import park_framebuffer
+
     ctx = gl_context_session
     before = ctx.error
     assert before == "GL_NO_ERROR", f"GL error pending before the test: {before}"
     yield ctx
     after = ctx.error
+    # reset the state a test may have changed, so the next test starts from the defaults
+    ctx.scissor = None
+    ctx.disable(moderngl.BLEND | moderngl.CULL_FACE | moderngl.DEPTH_TEST)
+    park_framebuffer(ctx)
     assert after == "GL_NO_ERROR", f"the test left a GL error: {after}"
 
 

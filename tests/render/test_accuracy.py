@@ -76,3 +76,16 @@ def test_display_frame_matches_linear_frame(renderer):
     diff = np.abs(frame.astype(np.float64) - expected)
     assert frame.shape == (SIZE[1], SIZE[0], 3)
     assert diff.max() <= 1.0, f"display pass differs from colorimetry.display_encode by {diff.max()} code values"
+
+
+def test_multi_pass_with_orange_peel_and_flakes_matches_single_pass(renderer):
+    """Full tier (peel and flakes on) close to a panel: the paper's emboss passes and the
+    particles x correction passes stay mean-neutral against the single pass's perturbed normal
+    and flake factor (mean ΔE00 <= 0.3, the multi-vs-single budget)."""
+    camera = {"distance_m": 0.6, "azimuth_deg": 20.0, "elevation_deg": 10.0, "target_m": (0.0, 0.6, 0.0)}
+    states = [SceneState(paints=["blue-metallic"], mesh="panel", camera=camera, passes=passes, lod="full",
+                         viewport=Viewport(width_px=SIZE[0], height_px=SIZE[1])) for passes in ("single", "multi")]
+    single, multi = (_display(renderer.render_linear(state, size=SIZE)) for state in states)
+    mask = render_gbuffer(renderer, states[0], size=SIZE).mask
+    stats = assert_delta_E("panel-full-multi-vs-single", multi, single, mask, mean_max=0.3)
+    print(f"\npanel full tier multi vs single: {stats.as_dict()}")
