@@ -29,6 +29,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--size", default="1280x720", help="frame WIDTHxHEIGHT")
     parser.add_argument("--repeats", type=int, default=5, help="frames timed per mode (median)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--cluster-px", type=float, nargs="*", default=[0.5, 2.0],
+                        help="also time automatic LOD with these clustering cell limits (pixels)")
     parser.set_defaults(handler=run)
 
 
@@ -48,10 +50,21 @@ def run(args: argparse.Namespace) -> int:
     ctx = create_context()
     renderer = Renderer(ctx)
     scene = build_traffic(args.cars, seed=args.seed)
+    sweep: list[dict] = []
     traffic = TrafficRenderer(renderer, scene)
     info = common.machine(ctx)
     print(f"machine: {common.machine_line(info)}; {len(scene.cars)} cars, {width}x{height}", flush=True)
     rows = []
+    for max_px in args.cluster_px:
+        if max_px == CLUSTER_MAX_PX:
+            continue
+        traffic.max_cell_px = max_px
+        result = common.time_frames(lambda: traffic.render(size, "auto", "auto"), args.repeats, 60.0)
+        image = traffic.render_linear(size, "auto", "auto")
+        sweep.append({"max_cell_px": max_px, **result, "triangles": traffic.last_triangles, "image": image})
+        print(f"auto, cells <= {max_px} px: {result['fps']:6.2f} fps {result['ms_median']:8.1f} ms "
+              f"{traffic.last_triangles:>9} triangles", flush=True)
+    traffic.max_cell_px = CLUSTER_MAX_PX
     for label, lod_mode, geometry in MODES:
         result = common.time_frames(lambda: traffic.render(size, lod_mode, geometry), args.repeats, 60.0)
         row = {"mode": label, "lod": lod_mode, "geometry": geometry, **result, "triangles": traffic.last_triangles,
@@ -71,6 +84,11 @@ def run(args: argparse.Namespace) -> int:
                          "car_pixels": common.delta_E_stats(image, full, cars)}
         print(f"ΔE00 {label} vs all full: image {errors[label]['image']}, car pixels {errors[label]['car_pixels']}", flush=True)
     fps = {r["mode"]: r["fps"] for r in rows}
+    for row in sweep:
+        image = common.display(row.pop("image"))
+        row["speedup"] = round(row["fps"] / fps["all full"], 2)
+        row["image_dE"] = common.delta_E_stats(image, full, np.ones(image.shape[:2], bool))
+        print(f"auto, cells <= {row['max_cell_px']} px: {row['speedup']}x all full, ΔE00 {row['image_dE']}", flush=True)
     speedup = fps["auto"] / fps["all full"]
     target = {"speedup": round(speedup, 2), "speedup_min": 3.0, "mean_dE_image": errors["auto"]["image"]["mean"],
               "mean_dE_max": 1.0, "met": bool(speedup >= 3.0 and errors["auto"]["image"]["mean"] <= 1.0)}
@@ -81,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     info["load_average_1min_end"] = common.machine()["load_average_1min"]
     payload = {"machine": info, "command": command, "cars": len(scene.cars), "size": args.size,
                "cluster_cells_m": list(CLUSTER_CELLS_M), "cluster_max_px": CLUSTER_MAX_PX,
-               "distances_m": [round(c.position_m[2], 1) for c in scene.cars], "rows": rows, "errors": errors,
+               "distances_m": [round(c.position_m[2], 1) for c in scene.cars], "rows": rows, "errors": errors, "cluster_px_sweep": sweep,
                "target": target}
     print("wrote", common.write_json(NAME, payload))
     table = common.markdown_table(
@@ -96,6 +114,13 @@ def run(args: argparse.Namespace) -> int:
         f"Command: `{command}`.", "", table, "",
         f"Target: automatic >= 3x all full at mean ΔE00 <= 1.0: speed-up {speedup:.2f}x, mean ΔE00 "
         f"{target['mean_dE_image']} -> {'met' if target['met'] else 'missed'}.", "",
+        f"Clustering cell limit (pixels a cell may span; default {CLUSTER_MAX_PX}):", "",
+        common.markdown_table(["max cell px", "fps", "speed-up vs all full", "triangles", "ΔE00 image mean / p95 / max"],
+                              [[CLUSTER_MAX_PX, fps["auto"], round(speedup, 2), rows[0]["triangles"],
+                                f"{errors['auto']['image']['mean']} / {errors['auto']['image']['p95']} / {errors['auto']['image']['max']}"]]
+                              + [[s["max_cell_px"], s["fps"], s["speedup"], s["triangles"],
+                                  f"{s['image_dE']['mean']} / {s['image_dE']['p95']} / {s['image_dE']['max']}"] for s in sweep]),
+        "",
         "![traffic](../traffic.png)",
     ])
     print("wrote", common.write_markdown(NAME, md))

@@ -42,10 +42,13 @@ EYE_HEIGHT_M = 1.2
 #: Nearest and farthest car, metres ahead of the camera (issue 6: 5-300 m).
 NEAR_CAR_M, FAR_CAR_M = 5.0, 300.0
 #: Clustering cells of the coarse car copies, metres (the geometric LOD chain).
-CLUSTER_CELLS_M = (0.02, 0.05, 0.1, 0.2, 0.4)
-#: A coarse copy is used while its cell spans at most this many pixels: geometry that moves by
-#: under half a pixel changes which pixels a triangle covers by at most one at an edge.
-CLUSTER_MAX_PX = 0.5
+CLUSTER_CELLS_M = (0.02, 0.04, 0.08, 0.16, 0.32, 0.64)
+#: A coarse copy is used while its cell spans at most this many pixels: a clustered vertex
+#: moves by at most 0.87 cell (half the cube's diagonal), so a silhouette shifts by under one
+#: pixel. Measured (python -m server bench traffic, docs/results/traffic.json, 60 cars at
+#: 1280x720): 0.5 px gives too little reduction (the car's triangles are ~2 cm, so 1-2 cm cells
+#: merge almost nothing) and 2 px shifts silhouettes visibly while a car crosses a cell size.
+CLUSTER_MAX_PX = 1.0
 #: Paints of the traffic: solids, metallics, pearls, a colour shift.
 TRAFFIC_PAINTS = ("silver-metallic", "blue-metallic", "red-solid", "white-pearl", "black-solid", "candy-red",
                   "merl-colour-shift", "midnight-blue")
@@ -164,6 +167,8 @@ class TrafficRenderer:
         self._gpu: dict[tuple[int, float], MeshGPU] = {}
         self.last_tiers: list[str] = []
         self.last_cells: list[float] = []
+        #: pixels a clustering cell may span (CLUSTER_MAX_PX; the benchmark sweeps it)
+        self.max_cell_px = CLUSTER_MAX_PX
         self.last_triangles = 0
 
     def coarse(self, cell_m: float) -> Mesh:
@@ -174,10 +179,9 @@ class TrafficRenderer:
             self._coarse[cell_m] = cluster_decimate(self._base, cell_m)
         return self._coarse[cell_m]
 
-    @staticmethod
-    def cell_for(ppm: float) -> float:
-        """The coarsest clustering cell (metres; 0 = full mesh) spanning <= CLUSTER_MAX_PX at ``ppm``."""
-        fitting = [c for c in CLUSTER_CELLS_M if c * ppm <= CLUSTER_MAX_PX]
+    def cell_for(self, ppm: float) -> float:
+        """The coarsest clustering cell (metres; 0 = full mesh) spanning <= :attr:`max_cell_px` at ``ppm``."""
+        fitting = [c for c in CLUSTER_CELLS_M if c * ppm <= self.max_cell_px]
         return max(fitting) if fitting else 0.0
 
     def _mesh(self, index: int, cell_m: float) -> MeshGPU:
