@@ -279,11 +279,14 @@ class Renderer:
         check_gl(self.ctx, "Renderer.render_linear")
         return image
 
-    def features_for(self, state: SceneState, paint: PaintGPU, tier: str) -> Features:
+    def features_for(self, state: SceneState, paint: PaintGPU, tier: str, flakes_resolved: bool = True) -> Features:
+        """The shader variant of one draw. ``flakes_resolved`` False (no flake of the car can span
+        FADE_PX_LO pixels, where the shader's glint weight is exactly 0) drops the flake code:
+        the image is the same, the fill is cheaper (llvmpipe runs both sides of a branch)."""
         features = Features(
             light_mode=state.light_mode,
             environment=self.environment_kind,
-            flakes=paint.has_flakes and tier == "full",
+            flakes=paint.has_flakes and tier == "full" and flakes_resolved,
             peel=paint.has_peel and tier in ("full", "no-flakes"),
             parametrisation=paint.parametrisation,  # type: ignore[arg-type]
         )
@@ -310,14 +313,23 @@ class Renderer:
             tier = lod.resolve_tier(state.lod, ppm, paint.flake_size_m, paint.peel_wavelength_m)
             self.last_tiers.append(tier)
             self.compositor.cell(targets, cell)
-            self._draw_paint(mesh, paint, environment, frame, self.features_for(state, paint, tier), tier,
-                             state.passes, cull)
+            features = self.features_for(state, paint, tier, self._flakes_resolved(state, mesh, paint, cell.viewport[3]))
+            self._draw_paint(mesh, paint, environment, frame, features, tier, state.passes, cull)
             if labels and state.layout.kind != "single":
                 label_list.append((getattr(self.paint_file(paint.paint_id), "name", paint.paint_id), cell.scissor))
         dividers = [cells[1].scissor[0]] if state.layout.kind == "wipe" else []
         self.compositor.finish(targets, state.exposure_ev, label_list, dividers, state.viewport.device_pixel_ratio
                                * (size[1] / max(1, self.frame_size(state, "still")[1])))
         return targets
+
+    @staticmethod
+    def _flakes_resolved(state: SceneState, mesh: MeshGPU, paint: PaintGPU, height_px: int) -> bool:
+        """Whether any flake of the car can reach the glint fade (flakes.FADE_PX_LO pixels): the
+        largest footprint is at the point of the bounding sphere nearest the camera."""
+        from server.paint.flakes import FADE_PX_LO
+
+        nearest = max(float(np.linalg.norm(state.camera.eye() - mesh.centre)) - mesh.radius, 1e-3)
+        return paint.flake_size_m * lod.pixels_per_metre(nearest, state.camera.fov_deg, height_px) >= FADE_PX_LO
 
     def _cull(self, cull: bool | None) -> None:
         if cull is None:  # leave the caller's state (server/render/traffic.py draws this way)
