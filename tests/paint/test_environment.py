@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +10,9 @@ from server.paint import environment as env_mod
 from server.paint import hdr
 from server.paint.environment import Environment
 
-ENVMAPS = Path(__file__).resolve().parents[3] / "shared" / "assets" / "envmaps"
-if not ENVMAPS.is_dir():
-    ENVMAPS = Path("/work/shared/assets/envmaps")
+from tests.shared_assets import SHARED_DIR
+
+ENVMAPS = SHARED_DIR / "assets" / "envmaps"
 
 
 def _random_dirs(n: int, seed: int = 0) -> np.ndarray:
