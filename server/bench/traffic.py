@@ -72,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
         rows.append(row)
         print(f"{label:<30} {row['fps']:6.2f} fps {row['ms_median']:8.1f} ms  {row['triangles']:>9} triangles  {row['tiers']}",
               flush=True)
-    full = common.display(traffic.render_linear(size, "full", "full"))
+    full_linear = traffic.render_linear(size, "full", "full")
+    full, full_cars = common.display(full_linear), full_linear[..., 3] > 0.5
     errors = {}
     for label, lod_mode, geometry in MODES:
         if lod_mode == "full":
@@ -88,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         image = common.display(row.pop("image"))
         row["speedup"] = round(row["fps"] / fps["all full"], 2)
         row["image_dE"] = common.delta_E_stats(image, full, np.ones(image.shape[:2], bool))
+        row["car_pixels_dE"] = common.delta_E_stats(image, full, full_cars)
         print(f"auto, cells <= {row['max_cell_px']} px: {row['speedup']}x all full, ΔE00 {row['image_dE']}", flush=True)
     speedup = fps["auto"] / fps["all full"]
     target = {"speedup": round(speedup, 2), "speedup_min": 3.0, "mean_dE_image": errors["auto"]["image"]["mean"],
@@ -115,11 +117,14 @@ def run(args: argparse.Namespace) -> int:
         f"Target: automatic >= 3x all full at mean ΔE00 <= 1.0: speed-up {speedup:.2f}x, mean ΔE00 "
         f"{target['mean_dE_image']} -> {'met' if target['met'] else 'missed'}.", "",
         f"Clustering cell limit (pixels a cell may span; default {CLUSTER_MAX_PX}):", "",
-        common.markdown_table(["max cell px", "fps", "speed-up vs all full", "triangles", "ΔE00 image mean / p95 / max"],
+        common.markdown_table(["max cell px", "fps", "speed-up vs all full", "triangles", "ΔE00 image mean / p95 / max",
+                               "car pixels mean / p95"],
                               [[CLUSTER_MAX_PX, fps["auto"], round(speedup, 2), rows[0]["triangles"],
-                                f"{errors['auto']['image']['mean']} / {errors['auto']['image']['p95']} / {errors['auto']['image']['max']}"]]
+                                f"{errors['auto']['image']['mean']} / {errors['auto']['image']['p95']} / {errors['auto']['image']['max']}",
+                                f"{errors['auto']['car_pixels']['mean']} / {errors['auto']['car_pixels']['p95']}"]]
                               + [[s["max_cell_px"], s["fps"], s["speedup"], s["triangles"],
-                                  f"{s['image_dE']['mean']} / {s['image_dE']['p95']} / {s['image_dE']['max']}"] for s in sweep]),
+                                  f"{s['image_dE']['mean']} / {s['image_dE']['p95']} / {s['image_dE']['max']}",
+                                  f"{s['car_pixels_dE']['mean']} / {s['car_pixels_dE']['p95']}"] for s in sweep]),
         "",
         "![traffic](../traffic.png)",
     ])

@@ -43,11 +43,17 @@ EYE_HEIGHT_M = 1.2
 NEAR_CAR_M, FAR_CAR_M = 5.0, 300.0
 #: Clustering cells of the coarse car copies, metres (the geometric LOD chain).
 CLUSTER_CELLS_M = (0.02, 0.04, 0.08, 0.16, 0.32, 0.64)
-#: A coarse copy is used while its cell spans at most this many pixels: a clustered vertex
-#: moves by at most 0.87 cell (half the cube's diagonal), so a silhouette shifts by under one
-#: pixel. Measured (python -m server bench traffic, docs/results/traffic.json, 60 cars at
-#: 1280x720): 0.5 px gives too little reduction (the car's triangles are ~2 cm, so 1-2 cm cells
-#: merge almost nothing) and 2 px shifts silhouettes visibly while a car crosses a cell size.
+#: A coarse copy is used while its cell spans at most this many pixels (a clustered vertex
+#: moves by at most 0.87 cell, half the cube's diagonal). Measured with
+#: ``python -m server bench traffic`` (60 cars, 1280x720, docs/results/traffic.json; 2-core CPU,
+#: llvmpipe): 0.5 px -> 1.6x the all-full rate, 1 px -> 2.3x, 2 px -> 3.0-3.4x, at image mean
+#: ΔE00 0.008 / 0.025 / 0.12 against all full; but over the car pixels, and at 640x360 (the
+#: interactive tier's size), 2 px is 2.6 mean ΔE00 against 0.42 at 1 px (0.08 at 0.5 px): the
+#: image mean meets issue 6's budget at 2 px only because the background dilutes it. 1 px keeps
+#: the cars themselves under half a JND at both sizes; the 3x target is then missed (2.3x).
+#: The car's triangles are ~2 cm, so cells under 2 cm merge almost nothing: near cars stay at
+#: full geometry, and closing the gap needs a real simplifier (quadric edge collapse on the
+#: smooth body) or a coarser generated car, not a looser threshold.
 CLUSTER_MAX_PX = 1.0
 #: Paints of the traffic: solids, metallics, pearls, a colour shift.
 TRAFFIC_PAINTS = ("silver-metallic", "blue-metallic", "red-solid", "white-pearl", "black-solid", "candy-red",

@@ -82,7 +82,8 @@ def _stepped(state: SceneState, step_deg: float) -> SceneState:
     return state.model_copy(update={"camera": camera})
 
 
-def _edges(renderer, state: SceneState, size) -> np.ndarray:
+def _edges(renderer, state: SceneState, size) -> tuple[np.ndarray, np.ndarray]:
+    """(edge pixels, painted pixels) from the renderer's G-buffer of ``state``."""
     g = render_gbuffer(renderer, state, size=size)
     distance = np.where(g.coverage, np.linalg.norm(g.position - g.eye, axis=-1), 0.0)
     edges = np.zeros(g.coverage.shape, bool)
@@ -91,12 +92,12 @@ def _edges(renderer, state: SceneState, size) -> np.ndarray:
             edges |= np.diff(field.astype(np.int8), axis=axis, prepend=field.take([0], axis=axis)) != 0
         jump = np.abs(np.diff(distance, axis=axis, prepend=distance.take([0], axis=axis)))
         edges |= g.coverage & (jump > DEPTH_JUMP * np.maximum(distance, 1e-6))
-    return edges
+    return edges, g.mask
 
 
 def continuity(renderer, state: SceneState, step_deg: float = STEP_DEG, local_mean: bool = False
                ) -> tuple[float, int, np.ndarray]:
-    """(max ΔE00, pixels compared, ΔE map) between ``state`` and ``state`` orbited by
+    """(max ΔE00, painted pixels compared, ΔE map) between ``state`` and ``state`` orbited by
     ``step_deg``, over the pixels away from silhouettes and material edges of either frame.
 
     ``local_mean``: compare 3 x 3 local means of the linear frames (as issue 3 compares flake
@@ -108,14 +109,14 @@ def continuity(renderer, state: SceneState, step_deg: float = STEP_DEG, local_me
     a, b = renderer.render_linear(state, size=size), renderer.render_linear(moved, size=size)
     _finite_bounded(a)
     _finite_bounded(b)
-    band = ndimage.binary_dilation(_edges(renderer, state, size) | _edges(renderer, moved, size),
-                                   iterations=EDGE_BAND_PX + (1 if local_mean else 0))
+    (edges_a, painted), (edges_b, _) = _edges(renderer, state, size), _edges(renderer, moved, size)
+    band = ndimage.binary_dilation(edges_a | edges_b, iterations=EDGE_BAND_PX + (1 if local_mean else 0))
     if local_mean:
         a, b = (ndimage.uniform_filter(x[..., :3], size=(3, 3, 1)) for x in (a, b))
     keep = ~band
     dE = colorimetry.delta_E_2000(colorimetry.display_to_lab(colorimetry.display_encode(a[..., :3])),
                                   colorimetry.display_to_lab(colorimetry.display_encode(b[..., :3])))
-    return (float(dE[keep].max()) if keep.any() else 0.0), int(keep.sum()), np.where(keep, dE, 0.0)
+    return (float(dE[keep].max()) if keep.any() else 0.0), int((keep & painted).sum()), np.where(keep, dE, 0.0)
 
 
 #: Cases whose frames hold features smaller than a pixel (flake glints resolved at close range
@@ -130,8 +131,9 @@ CASES = {
     "car spheremap": ("blue-metallic", "car", CAR, {"light_mode": "spheremap"}),
     "car vertex": ("merl-colour-shift", "car", CAR, {"light_mode": "vertex"}),
     "car multi-pass": ("white-pearl", "car", CAR, {"passes": "multi"}),
-    "grazing 89 deg": ("silver-metallic", "panel", {**PANEL, "azimuth_deg": 89.0}, {}),
-    "grazing 89.8 deg": ("silver-metallic", "panel", {**PANEL, "azimuth_deg": 89.8}, {}),
+    # fov 1 deg zooms onto the panel's foreshortened face, so the grazing pixels fill the frame
+    "grazing 89 deg": ("silver-metallic", "panel", {**PANEL, "azimuth_deg": 89.0, "fov_deg": 1.0}, {}),
+    "grazing 89.8 deg": ("silver-metallic", "panel", {**PANEL, "distance_m": 0.5, "azimuth_deg": 89.8, "fov_deg": 1.0}, {}),
     "L* 400 specular": ("syn-gloss-gonio", "sphere", {"distance_m": 2.4, "target_m": (0, 0.5, 0)}, {}),
     "out-of-gamut Lab": ("syn-out-of-gamut", "sphere", {"distance_m": 2.4, "target_m": (0, 0.5, 0)}, {}),
     "three-angle": ("syn-red-astm3", "car", CAR, {}),
@@ -152,6 +154,9 @@ def case_state(name: str, viewport: Viewport = SMALL) -> SceneState:
     return SceneState(paints=[paint], mesh=mesh, camera=camera, viewport=viewport, **extra)
 
 
+#: Cases where the paint is (nearly) out of sight: the car at 1e6 m is below a pixel, at fov
+#: 170 deg a few pixels; they check finiteness and the background, not the paint.
+NO_PAINT_IN_VIEW = {"1e6 m", "fov 170 deg"}
 #: Cases that break the bound today (measured; see docs/results/hardcases.md): strict, so the
 #: marker must go once the cause is fixed.
 OPEN = {
@@ -164,6 +169,8 @@ OPEN = {
                                   for n in CASES])
 def test_continuous_under_a_small_camera_step(hr, name):
     worst, pixels, _ = continuity(hr, case_state(name), local_mean=name in SUBPIXEL)
+    if name not in NO_PAINT_IN_VIEW:
+        assert pixels > 100, f"{name}: only {pixels} painted pixels away from edges; the case tests nothing"
     assert worst <= CONTINUITY_DE, f"{name}: a {STEP_DEG} deg step moves a pixel by ΔE00 {worst:.2f} ({pixels} px compared)"
 
 
