@@ -120,6 +120,9 @@ def run_table1(renderer, light_counts, repeats, budget_s, log) -> list[dict]:
     from server.scene import SceneState
 
     rows = []
+    # the paper's rows time the particle passes even where flakes are sub-pixel; the product
+    # skips them there (exactly: the glint weight is 0), so the skip is off for this table
+    renderer.skip_unresolved_flakes = False
     for row_name, (flakes, correction, peel, env) in TABLE1_FEATURES.items():
         for mode in ("explicit", "sphere map"):
             for n in light_counts:
@@ -138,6 +141,7 @@ def run_table1(renderer, light_counts, repeats, budget_s, log) -> list[dict]:
                     rows.append(row)
                     log(row)
     renderer.feature_filter = None
+    renderer.skip_unresolved_flakes = True
     renderer.multi.correction_pass = True
     renderer.environment_kind = "cube"
     return rows

@@ -180,6 +180,9 @@ class Renderer:
         #: Optional ``Features -> Features`` applied to every draw: benchmarks and studies use it to
         #: switch single features off (the paper's Table 1 rows); None in the product.
         self.feature_filter: Callable[[Features], Features] | None = None
+        #: Drop the flake code where no flake can reach the glint fade (exact). The Table 1
+        #: benchmark turns it off to time the paper's particle passes at any distance.
+        self.skip_unresolved_flakes = True
         check_gl(ctx, "Renderer()")
 
     # --- resources -------------------------------------------------------------------------
@@ -313,7 +316,8 @@ class Renderer:
             tier = lod.resolve_tier(state.lod, ppm, paint.flake_size_m, paint.peel_wavelength_m)
             self.last_tiers.append(tier)
             self.compositor.cell(targets, cell)
-            features = self.features_for(state, paint, tier, self._flakes_resolved(state, mesh, paint, cell.viewport[3]))
+            resolved = not self.skip_unresolved_flakes or self._flakes_resolved(state, mesh, paint, cell.viewport[3])
+            features = self.features_for(state, paint, tier, resolved)
             self._draw_paint(mesh, paint, environment, frame, features, tier, state.passes, cull)
             if labels and state.layout.kind != "single":
                 label_list.append((getattr(self.paint_file(paint.paint_id), "name", paint.paint_id), cell.scissor))
