@@ -108,6 +108,6 @@ class SceneState(_Strict):
             raise ValueError(f"layout 'single' shows 1 paint, got {n}")
         if self.layout.kind == "wipe" and n != 2:
             raise ValueError(f"layout 'wipe' compares 2 paints, got {n}")
-        if self.layout.kind == "grid" and n not in (2, 4):
-            raise ValueError(f"layout 'grid' shows 2 or 4 paints, got {n}")
+        if self.layout.kind == "grid" and n not in (2, 3, 4):
+            raise ValueError(f"layout 'grid' shows 2 to 4 paints, got {n}")
         return self
