@@ -100,11 +100,10 @@ export class Compare {
     const shown = new Set(s.paints);
     this.list.replaceChildren(...this.ids.map((id, i) => el('li', { 'data-compare-id': id },
       el('span', { class: 'tag' }, String.fromCharCode(65 + i)), this.name(id),
-      shown.has(id) || s.layout.kind === 'single' ? null : el('span', { class: 'tag', title: 'not in the view: a grid shows 2 or 4 paints' }, '(hidden)'),
+      shown.has(id) || s.layout.kind === 'single' ? null : el('span', { class: 'tag', title: 'not in the view: the wipe shows A and B' }, '(hidden)'),
       el('button', { type: 'button', 'aria-label': `Remove ${this.name(id)} from the comparison`, onclick: () => this.toggle(id, false) }, '×'))));
     this.hint.textContent = this.ids.length < 2 ? 'Tick 2–4 paints in the catalog to compare them.'
-      : s.layout.kind === 'grid' && this.ids.length === 3 ? 'A grid shows 2 or 4 paints: add a fourth to see all three.'
-        : s.layout.kind === 'wipe' && this.ids.length > 2 ? 'The wipe shows A and B; the grid shows all.'
+      : s.layout.kind === 'wipe' && this.ids.length > 2 ? 'The wipe shows A and B; the grid shows all.'
           : s.layout.kind === 'single' ? 'Wipe or Grid shows the ticked paints side by side.'
             : 'One camera and one light for every paint. Click a paint in the catalog for its detail.';
     this.renderLabels(s);

@@ -90,11 +90,11 @@ export function sanitize(s) {
 }
 
 /** The paints a layout shows, as SceneState accepts them (scene.py `_paints_fit_layout`):
- *  single shows 1, wipe 2, grid 2 or 4; a third paint in a grid is left out (the page says so). */
+ *  single shows 1, wipe 2, grid 2 to 4 (three fill a 2x2 grid with one cell empty). */
 export function paintsForLayout(kind, paints) {
   if (kind === 'single' || paints.length < 2) return paints.slice(0, 1);
   if (kind === 'wipe') return paints.slice(0, 2);
-  return paints.length >= 4 ? paints.slice(0, 4) : paints.slice(0, 2);
+  return paints.slice(0, 4);
 }
 
 // --- share link: the whole review state in the URL hash ------------------------------------
