@@ -16,7 +16,6 @@ import numpy as np
 
 from server.bench.render import machine as _machine
 from server.bench.render import time_frames  # noqa: F401  (re-exported: one timing helper)
-from server.bench.render import _lights as spiral_lights  # noqa: F401  (the benchmark light sets)
 
 REPO = Path(__file__).resolve().parents[2]
 RESULTS = REPO / "docs" / "results"

@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import moderngl
 import numpy as np
 
 from server.scene import Camera, Light, SceneState, default_lights
