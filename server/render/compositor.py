@@ -46,7 +46,8 @@ def layout_cells(kind: str, paints: int, width: int, height: int, divider: float
     """The cells of a layout in a ``width`` x ``height`` frame.
 
     single: one viewport; wipe: one viewport, paint 0 left of the divider and paint 1 right of
-    it (scissored); grid: 2 side by side, or 2 x 2 (paint 0 top left, reading order).
+    it (scissored); grid: 2 side by side, or 2 x 2 (paint 0 top left, reading order); 3 paints
+    fill the first three cells of the 2 x 2 and leave the bottom-right one background.
     """
     full = (0, 0, width, height)
     if kind == "single":
@@ -58,11 +59,12 @@ def layout_cells(kind: str, paints: int, width: int, height: int, divider: float
         if paints == 2:
             half = width // 2
             boxes = [(0, 0, half, height), (half, 0, width - half, height)]
-        elif paints == 4:
+        elif paints in (3, 4):
             hw, hh = width // 2, height // 2
             boxes = [(0, hh, hw, height - hh), (hw, hh, width - hw, height - hh), (0, 0, hw, hh), (hw, 0, width - hw, hh)]
+            boxes = boxes[:paints]  # 3 paints: the bottom-right cell stays the cleared background
         else:
-            raise ValueError(f"layout 'grid' shows 2 or 4 paints, got {paints}")
+            raise ValueError(f"layout 'grid' shows 2, 3 or 4 paints, got {paints}")
         return [Cell(box, box, i) for i, box in enumerate(boxes)]
     raise ValueError(f"layout must be one of 'single', 'wipe', 'grid', got {kind!r}")
 

@@ -78,12 +78,33 @@ def clip_range(eye: np.ndarray, centre: np.ndarray, radius: float) -> tuple[floa
     return near, far
 
 
+#: The aspect the default camera was framed for (a 16:9 browser viewport): narrower viewports
+#: (grid cells, portrait windows) keep its horizontal field of view, so the car stays whole.
+FRAMED_ASPECT = 16.0 / 9.0
+#: Upper bound of the widened vertical fov: a 0-pixel-wide cell would ask for 180 deg, where
+#: the projection degenerates (tan 90 deg); 179 deg keeps the matrix finite.
+MAX_FOV_DEG = 179.0
+
+
+def effective_fov_deg(fov_deg: float, aspect: float) -> float:
+    """Vertical field of view (degrees) of a viewport of ``aspect`` = width / height.
+
+    Hor+ / vert- framing: at ``aspect >= FRAMED_ASPECT`` the camera's ``fov_deg`` is the vertical
+    fov; narrower, the horizontal fov of a 16:9 frame is kept,
+    fov_v' = 2 atan(tan(fov_v / 2) * FRAMED_ASPECT / aspect), capped at :data:`MAX_FOV_DEG`.
+    """
+    if aspect >= FRAMED_ASPECT:
+        return float(fov_deg)
+    half = math.atan(math.tan(math.radians(fov_deg) / 2.0) * FRAMED_ASPECT / max(aspect, 1e-9))
+    return min(math.degrees(2.0 * half), MAX_FOV_DEG)
+
+
 def frame_uniforms(state: SceneState, aspect: float, mesh: MeshGPU) -> FrameUniforms:
     eye = state.camera.eye()
     target = np.asarray(state.camera.target_m, dtype=np.float64)
     view = look_at(eye, target)
     near, far = clip_range(eye, mesh.centre, mesh.radius)
-    proj = perspective(state.camera.fov_deg, aspect, near, far)
+    proj = perspective(effective_fov_deg(state.camera.fov_deg, aspect), aspect, near, far)
     direction, rgb, count = light_arrays(state.lights)
     key = max(state.lights, key=lambda light: light.irradiance).to_light() if state.lights else (0.0, 1.0, 0.0)
     return FrameUniforms(
@@ -309,14 +330,14 @@ class Renderer:
         label_list = []
         for cell in cells:
             paint = self.paint(state.paints[cell.paint_index])
-            frame = frame_uniforms(state, cell.viewport[2] / max(cell.viewport[3], 1), mesh)
-            ppm = lod.pixels_per_metre(
-                float(np.linalg.norm(state.camera.eye() - mesh.centre)), state.camera.fov_deg, cell.viewport[3]
-            )
+            aspect = cell.viewport[2] / max(cell.viewport[3], 1)
+            frame = frame_uniforms(state, aspect, mesh)
+            fov_deg = effective_fov_deg(state.camera.fov_deg, aspect)
+            ppm = lod.pixels_per_metre(float(np.linalg.norm(state.camera.eye() - mesh.centre)), fov_deg, cell.viewport[3])
             tier = lod.resolve_tier(state.lod, ppm, paint.flake_size_m, paint.peel_wavelength_m)
             self.last_tiers.append(tier)
             self.compositor.cell(targets, cell)
-            resolved = not self.skip_unresolved_flakes or self._flakes_resolved(state, mesh, paint, cell.viewport[3])
+            resolved = not self.skip_unresolved_flakes or self._flakes_resolved(state, mesh, paint, cell.viewport[3], fov_deg)
             features = self.features_for(state, paint, tier, resolved)
             self._draw_paint(mesh, paint, environment, frame, features, tier, state.passes, cull)
             if labels and state.layout.kind != "single":
@@ -327,13 +348,15 @@ class Renderer:
         return targets
 
     @staticmethod
-    def _flakes_resolved(state: SceneState, mesh: MeshGPU, paint: PaintGPU, height_px: int) -> bool:
+    def _flakes_resolved(state: SceneState, mesh: MeshGPU, paint: PaintGPU, height_px: int,
+                         fov_deg: float | None = None) -> bool:
         """Whether any flake of the car can reach the glint fade (flakes.FADE_PX_LO pixels): the
         largest footprint is at the point of the bounding sphere nearest the camera."""
         from server.paint.flakes import FADE_PX_LO
 
         nearest = max(float(np.linalg.norm(state.camera.eye() - mesh.centre)) - mesh.radius, 1e-3)
-        return paint.flake_size_m * lod.pixels_per_metre(nearest, state.camera.fov_deg, height_px) >= FADE_PX_LO
+        fov_deg = state.camera.fov_deg if fov_deg is None else fov_deg  # the cell's vertical fov
+        return paint.flake_size_m * lod.pixels_per_metre(nearest, fov_deg, height_px) >= FADE_PX_LO
 
     def _cull(self, cull: bool | None) -> None:
         if cull is None:  # leave the caller's state (server/render/traffic.py draws this way)

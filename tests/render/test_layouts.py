@@ -77,3 +77,58 @@ def test_spheremap_rebakes_only_when_lights_or_view_orientation_change(renderer)
     dimmer = state.model_copy(update={"lights": state.lights[:1]})
     renderer.render(dimmer, quality="interactive")
     assert renderer.lightmaps.rebakes == count + 2
+
+
+def _cell_rows_cols(cell, frame_height):
+    x, y, w, h = cell.viewport
+    return slice(frame_height - (y + h), frame_height - y), slice(x, x + w)
+
+
+def test_effective_fov_keeps_the_horizontal_fov_of_16_9():
+    import math
+
+    from server.render.renderer import FRAMED_ASPECT, effective_fov_deg
+
+    assert effective_fov_deg(40.0, 16 / 9) == 40.0 and effective_fov_deg(40.0, 2.5) == 40.0
+    for aspect in (0.5, 0.89, 1.0, 4 / 3):
+        fov = effective_fov_deg(40.0, aspect)
+        horizontal = math.tan(math.radians(fov) / 2) * aspect
+        assert abs(horizontal - math.tan(math.radians(20.0)) * FRAMED_ASPECT) < 1e-9
+    assert effective_fov_deg(40.0, 0.0) < 180.0  # a 0-pixel-wide cell stays finite
+
+
+def test_grid_cells_show_the_whole_car(renderer):
+    """A grid cell is narrower than 16:9: the default camera's car must not touch its sides."""
+    width, height = 320, 180
+    for paints in (["blue-metallic", "candy-red"], ["blue-metallic", "candy-red", "red-solid", "white-solid"]):
+        state = SceneState(paints=paints, layout={"kind": "grid"}, viewport=Viewport(width_px=width, height_px=height))
+        coverage = renderer.render_linear(state, size=(width, height))[..., 3] > 0.5
+        for cell in layout_cells("grid", len(paints), width, height):
+            rows, cols = _cell_rows_cols(cell, height)
+            mask = coverage[rows, cols]
+            columns = np.flatnonzero(mask.any(axis=0))
+            # the car still fills most of the cell's width (the fov widened, not the car shrunk away)
+            assert columns.size and np.ptp(columns) > 0.5 * mask.shape[1], f"cell {cell.paint_index}: car too small"
+            # two columns at each side: the car is whole, with a margin of background
+            assert not mask[:, :2].any() and not mask[:, -2:].any(), f"cell {cell.paint_index} cuts the car off"
+
+
+def test_grid_of_three_leaves_the_fourth_cell_background(renderer):
+    from server.render.compositor import BACKGROUND_LINEAR
+
+    width, height = 320, 240
+    paints = ["candy-red", "blue-metallic", "white-solid"]
+    state = SceneState(paints=paints, layout={"kind": "grid"}, viewport=Viewport(width_px=width, height_px=height))
+    cells = layout_cells("grid", 3, width, height)
+    assert [c.paint_index for c in cells] == [0, 1, 2]
+    assert cells == layout_cells("grid", 4, width, height)[:3]
+    linear = renderer.render_linear(state, size=(width, height))
+    for cell in cells:
+        rows, cols = _cell_rows_cols(cell, height)
+        assert (linear[rows, cols][..., 3] > 0.5).mean() > 0.1, f"cell {cell.paint_index} has no car"
+    empty = linear[height // 2:, width // 2:]  # bottom-right quarter (top row first)
+    assert not (empty[..., 3] > 0).any(), "the empty cell drew geometry"
+    assert np.allclose(empty[..., :3], BACKGROUND_LINEAR, atol=1e-3)
+    frame = renderer.render(state, quality="still")
+    lab = colorimetry.display_to_lab(frame[height // 2:, width // 2:])
+    assert np.ptp(lab[..., 0]) < 0.5, "the empty cell is not a flat background (no label, no car)"

@@ -11,7 +11,9 @@ from server.render.renderer import Renderer
 from server.scene import SceneState, Viewport
 from tests.shared_assets import shared_path
 
-SIZE = (192, 128)
+#: 16:9, the aspect the camera is framed for: the vertical fov is the camera's own (a narrower
+#: frame widens it and shrinks the car, see renderer.effective_fov_deg)
+SIZE = (228, 128)
 
 
 def _frames(renderer: Renderer, mesh: str, camera: dict) -> tuple[dict, np.ndarray, np.ndarray]:
