@@ -44,7 +44,7 @@ WHERE_TESTED = {
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(NAME, help="numerical hard cases: finiteness and continuity under a 0.1 deg step")
-    parser.add_argument("--size", default="96x72", help="viewport WIDTHxHEIGHT of the continuity cases")
+    parser.add_argument("--size", default="128x72", help="viewport WIDTHxHEIGHT of the continuity cases")
     parser.set_defaults(handler=run)
 
 

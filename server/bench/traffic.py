@@ -2,7 +2,7 @@
 
 A road of 30-100 cars at 5-300 m in mixed paints (server/render/traffic.py), drawn through the
 renderer's passes one draw a car; frame rate (median of repeated frames, render + display +
-readback) with LOD automatic (shading tier and clustered geometry per car), automatic shading on
+readback, the variants timed round-robin) with LOD automatic (shading tier and clustered geometry per car), automatic shading on
 full geometry, all full, and all merged; ΔE00 of automatic against all full over the whole image
 and over the pixels that show a car. Target (issue 6): automatic >= 3x the all-full rate at mean
 ΔE00 <= 1.0.
@@ -34,6 +34,29 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
+def interleaved_times(variants, draw, repeats: int) -> dict:
+    """Median frame time of each variant, timed round-robin (one frame of each in turn, after
+    a warm-up frame of each), so a change in the shared machine's load hits every variant alike
+    and the ratios between them hold even when the absolute times drift."""
+    import statistics
+    import time
+
+    for variant in variants:
+        draw(variant)
+    samples = {v[0]: [] for v in variants}
+    for _ in range(max(3, repeats)):
+        for variant in variants:
+            t0 = time.perf_counter()
+            draw(variant)
+            samples[variant[0]].append((time.perf_counter() - t0) * 1000.0)
+    out = {}
+    for label, ms in samples.items():
+        median = statistics.median(ms)
+        out[label] = {"ms_median": round(median, 2), "fps": round(1000.0 / median, 2), "ms_min": round(min(ms), 2),
+                      "ms_max": round(max(ms), 2), "frames": len(ms)}
+    return out
+
+
 def _plot(image: np.ndarray, path) -> None:
     from PIL import Image
 
@@ -54,24 +77,29 @@ def run(args: argparse.Namespace) -> int:
     traffic = TrafficRenderer(renderer, scene)
     info = common.machine(ctx)
     print(f"machine: {common.machine_line(info)}; {len(scene.cars)} cars, {width}x{height}", flush=True)
-    rows = []
-    for max_px in args.cluster_px:
-        if max_px == CLUSTER_MAX_PX:
-            continue
-        traffic.max_cell_px = max_px
-        result = common.time_frames(lambda: traffic.render(size, "auto", "auto"), args.repeats, 60.0)
-        image = traffic.render_linear(size, "auto", "auto")
-        sweep.append({"max_cell_px": max_px, **result, "triangles": traffic.last_triangles, "image": image})
-        print(f"auto, cells <= {max_px} px: {result['fps']:6.2f} fps {result['ms_median']:8.1f} ms "
-              f"{traffic.last_triangles:>9} triangles", flush=True)
+    # every timed variant: (label, lod, geometry, clustering limit px)
+    variants = [(label, lod_mode, geometry, CLUSTER_MAX_PX) for label, lod_mode, geometry in MODES]
+    variants += [(f"auto, cells <= {px:g} px", "auto", "auto", px) for px in args.cluster_px if px != CLUSTER_MAX_PX]
+
+    def draw(variant):
+        traffic.max_cell_px = variant[3]
+        return traffic.render(size, variant[1], variant[2])
+
+    times = interleaved_times(variants, draw, args.repeats)
+    rows, sweep = [], []
+    for variant in variants:
+        label, lod_mode, geometry, max_px = variant
+        draw(variant)
+        result = times[label]
+        meta = {"triangles": traffic.last_triangles, "tiers": dict(Counter(traffic.last_tiers)),
+                "cells_m": {str(k): v for k, v in Counter(traffic.last_cells).items()}}
+        if label.startswith("auto, cells"):
+            sweep.append({"max_cell_px": max_px, **result, **meta, "image": traffic.render_linear(size, "auto", "auto")})
+        else:
+            rows.append({"mode": label, "lod": lod_mode, "geometry": geometry, **result, **meta})
+        print(f"{label:<30} {result['fps']:6.2f} fps {result['ms_median']:8.1f} ms  {meta['triangles']:>9} triangles  "
+              f"{meta['tiers']}", flush=True)
     traffic.max_cell_px = CLUSTER_MAX_PX
-    for label, lod_mode, geometry in MODES:
-        result = common.time_frames(lambda: traffic.render(size, lod_mode, geometry), args.repeats, 60.0)
-        row = {"mode": label, "lod": lod_mode, "geometry": geometry, **result, "triangles": traffic.last_triangles,
-               "tiers": dict(Counter(traffic.last_tiers)), "cells_m": {str(k): v for k, v in Counter(traffic.last_cells).items()}}
-        rows.append(row)
-        print(f"{label:<30} {row['fps']:6.2f} fps {row['ms_median']:8.1f} ms  {row['triangles']:>9} triangles  {row['tiers']}",
-              flush=True)
     full_linear = traffic.render_linear(size, "full", "full")
     full, full_cars = common.display(full_linear), full_linear[..., 3] > 0.5
     errors = {}

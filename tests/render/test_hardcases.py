@@ -24,7 +24,8 @@ from server.render.renderer import Renderer
 from server.scene import MAX_FRAME_SIDE_PX, Light, SceneState, Viewport
 from tests.paint import synthetic as S
 
-SMALL = Viewport(width_px=96, height_px=72)
+#: 16:9, as the renderer keeps the 16:9 horizontal fov in narrower viewports
+SMALL = Viewport(width_px=128, height_px=72)
 #: ΔE00 a 0.1 deg camera step may move a pixel by (issue 6): a clearly visible but not jarring
 #: step, far below the jump a NaN, a clamped singularity or a wrong branch gives.
 CONTINUITY_DE = 5.0
