@@ -11,9 +11,12 @@ top row first.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import moderngl
 import numpy as np
+
+from server.paint import colorimetry
 
 from .context import park_framebuffer
 from .passes.display import DisplayPass
@@ -31,6 +34,14 @@ BACKGROUND_LINEAR = (0.02, 0.02, 0.022)
 #: Wipe divider: 2 display pixels of light grey, per devicePixelRatio.
 DIVIDER_PX = 2
 DIVIDER_COLOUR = (0.85, 0.85, 0.85, 1.0)
+
+
+@lru_cache(maxsize=64)
+def background_display(exposure_ev: float) -> tuple[float, float, float]:
+    """The background in display sRGB (0..1, on the 8-bit code grid) for the direct path: the
+    value the display pass gives the cleared linear background."""
+    encoded = colorimetry.display_encode(np.asarray(BACKGROUND_LINEAR), exposure_ev)
+    return tuple(float(c) for c in np.round(np.asarray(encoded, np.float64) * 255.0) / 255.0)
 
 
 @dataclass(frozen=True)
@@ -90,10 +101,13 @@ class Targets:
             self.scene = self.resolved
         self.display_texture = ctx.texture(size, 4)
         self.display = ctx.framebuffer([self.display_texture])
+        # the display target with depth: single-sample frames drawn display-encoded (DISPLAY_OUT)
+        self.direct = ctx.framebuffer([self.display_texture], self._depth) if samples <= 1 else None
+        self.active = self.scene  # the framebuffer the surfaces of this frame draw into
 
     def release(self) -> None:
-        for obj in (self.scene, self.resolved, self.display, self.display_texture, self.linear, self._depth,
-                    self._ms_colour, self._ms_depth):
+        for obj in (self.scene, self.resolved, self.display, self.direct, self.display_texture, self.linear,
+                    self._depth, self._ms_colour, self._ms_depth):
             if obj is not None:
                 obj.release()
 
@@ -118,29 +132,43 @@ class Compositor:
             targets = self._targets[key] = Targets(self.ctx, size, samples)
         return targets
 
-    def begin(self, targets: Targets) -> None:
-        targets.scene.use()
+    def begin(self, targets: Targets, direct: bool = False, exposure_ev: float = 0.0) -> None:
+        """Bind and clear the frame's surface target: scene-linear, or with ``direct`` (single
+        sample only) the 8-bit display target, the surfaces writing display sRGB themselves."""
+        if direct and targets.direct is None:
+            raise ValueError(f"direct display output needs a single-sample frame, got samples={targets.samples}")
+        targets.active = targets.direct if direct else targets.scene
+        targets.active.use()
         self.ctx.scissor = None
-        targets.scene.clear(*BACKGROUND_LINEAR, 0.0, depth=1.0)
+        if direct:
+            targets.active.clear(*background_display(exposure_ev), 1.0, depth=1.0)
+        else:
+            targets.active.clear(*BACKGROUND_LINEAR, 0.0, depth=1.0)
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.ctx.depth_func = "<"
         self.ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
 
     def cell(self, targets: Targets, cell: Cell) -> None:
         """Restrict drawing to one cell."""
-        targets.scene.viewport = cell.viewport
+        targets.active.viewport = cell.viewport
         self.ctx.scissor = cell.scissor
 
     def finish(self, targets: Targets, exposure_ev: float, labels: list[tuple[str, tuple]] = (),
                dividers: list[int] = (), label_scale: float = 1.0) -> None:
         """Resolve, display-encode, then draw dividers and labels (display-referred)."""
         self.ctx.scissor = None
-        targets.scene.viewport = (0, 0, *targets.size)
-        if targets.samples > 1:
-            self.ctx.copy_framebuffer(targets.resolved, targets.scene)
-        targets.display.use()
-        targets.display.viewport = (0, 0, *targets.size)
-        self.display_pass.render(targets.linear, exposure_ev)
+        targets.active.viewport = (0, 0, *targets.size)
+        if targets.active is targets.direct:
+            # surfaces wrote display sRGB already: no resolve, no display pass
+            self.ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+            targets.display.use()
+            targets.display.viewport = (0, 0, *targets.size)
+        else:
+            if targets.samples > 1:
+                self.ctx.copy_framebuffer(targets.resolved, targets.scene)
+            targets.display.use()
+            targets.display.viewport = (0, 0, *targets.size)
+            self.display_pass.render(targets.linear, exposure_ev)
         width, height = targets.size
         thickness = max(1, int(round(DIVIDER_PX * label_scale)))
         for x in dividers:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Callable, Literal
 
 import moderngl
@@ -115,6 +116,7 @@ def frame_uniforms(state: SceneState, aspect: float, mesh: MeshGPU) -> FrameUnif
         light_rgb=rgb,
         light_count=count,
         key_light=tuple(float(x) for x in key),
+        exposure_ev=float(state.exposure_ev),
     )
 
 
@@ -204,6 +206,10 @@ class Renderer:
         #: Drop the flake code where no flake can reach the glint fade (exact). The Table 1
         #: benchmark turns it off to time the paper's particle passes at any distance.
         self.skip_unresolved_flakes = True
+        #: Fold the display transform into the surface shaders (DISPLAY_OUT) for single-sample,
+        #: single-pass frames: saves the full-screen display pass (13-24 ms at 720p on llvmpipe)
+        #: and the RGBA16F round trip. Off: every frame goes through the linear target.
+        self.fold_display = True
         check_gl(ctx, "Renderer()")
 
     # --- resources -------------------------------------------------------------------------
@@ -289,7 +295,7 @@ class Renderer:
     def render_at(self, state: SceneState, size: tuple[int, int], samples: int = 1, labels: bool = True) -> np.ndarray:
         """As :meth:`render` at an explicit frame ``size`` (width, height) and MSAA ``samples``
         (benchmarks: the paper's 500 x 500 without antialiasing)."""
-        targets = self._draw(state, size, samples, labels)
+        targets = self._draw(state, size, samples, labels, direct=self.fold_display)
         frame = self.compositor.read(targets)
         check_gl(self.ctx, "Renderer.render")
         return frame
@@ -316,14 +322,19 @@ class Renderer:
         )
         return self.feature_filter(features) if self.feature_filter is not None else features
 
-    def _draw(self, state: SceneState, size: tuple[int, int], samples: int, labels: bool) -> Targets:
+    def _draw(self, state: SceneState, size: tuple[int, int], samples: int, labels: bool,
+              direct: bool = False) -> Targets:
+        """Draw every cell of ``state``; ``direct`` asks for display sRGB written by the surfaces
+        (taken only where exact: one sample, single pass; multi-pass blends in linear light and
+        MSAA must resolve linear values)."""
         assert_owner(self.ctx)
         check_gl(self.ctx, "before frame")
         samples = min(samples, max(1, self.ctx.max_samples))
+        direct = direct and samples == 1 and state.passes == "single"
         mesh = self.mesh(state.mesh)
         environment = self.environment(state.environment)
         targets = self.compositor.targets(size, samples)
-        self.compositor.begin(targets)
+        self.compositor.begin(targets, direct, state.exposure_ev)
         cull = mesh.cull_back_faces(state.camera.eye())
         cells = layout_cells(state.layout.kind, len(state.paints), size[0], size[1], state.layout.divider)
         self.last_tiers = []
@@ -339,6 +350,8 @@ class Renderer:
             self.compositor.cell(targets, cell)
             resolved = not self.skip_unresolved_flakes or self._flakes_resolved(state, mesh, paint, cell.viewport[3], fov_deg)
             features = self.features_for(state, paint, tier, resolved)
+            if direct:
+                features = replace(features, display_out=True)
             self._draw_paint(mesh, paint, environment, frame, features, tier, state.passes, cull)
             if labels and state.layout.kind != "single":
                 label_list.append((getattr(self.paint_file(paint.paint_id), "name", paint.paint_id), cell.scissor))
@@ -373,7 +386,7 @@ class Renderer:
         if tier == "merged":
             self.lightmaps.get("merged", paint, environment, frame)
             self._cull(cull)
-            self.merged.render(mesh, paint, environment, frame)
+            self.merged.render(mesh, paint, environment, frame, display_out=features.display_out)
             return
         light_sphere = self.lightmaps.get("lights", paint, environment, frame) if features.light_mode == "spheremap" else None
         env_sphere = self.lightmaps.get("env", paint, environment, frame) if features.environment == "sphere" else None

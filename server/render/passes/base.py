@@ -100,6 +100,7 @@ class FrameUniforms:
     light_rgb: np.ndarray    # (64, 4) c_l E_l
     light_count: int
     key_light: tuple = (0.0, 1.0, 0.0)  # unit vector toward the strongest light
+    exposure_ev: float = 0.0  # display exposure, stops (read by DISPLAY_OUT variants only)
 
     def light_key(self) -> tuple:
         n = self.light_count
@@ -153,6 +154,7 @@ def frame_values(frame: FrameUniforms) -> dict:
         "u_key_light": tuple(float(x) for x in frame.key_light),
         "u_luminance_weights": tuple(float(x) for x in colorimetry.LUMINANCE_WEIGHTS),
         "u_tone_knee": float(colorimetry.TONE_KNEE),
+        "u_exposure_ev": float(frame.exposure_ev),
     }
 
 

@@ -28,6 +28,9 @@ class Features:
     flakes: bool = False
     peel: bool = False
     parametrisation: Literal["hd", "ta"] = "hd"
+    #: write display sRGB straight to the 8-bit target (the display pass folded in; single pass,
+    #: single sample, no linear read-back wanted)
+    display_out: bool = False
 
     def __post_init__(self):
         validate_choice(self.light_mode, LIGHT_MODES, "light_mode")
@@ -44,4 +47,6 @@ class Features:
             out["PEEL"] = True
         if self.parametrisation == "ta":
             out["TABLE_TA"] = True
+        if self.display_out:
+            out["DISPLAY_OUT"] = True
         return out

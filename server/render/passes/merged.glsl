@@ -3,6 +3,7 @@
 // a pixel; no flakes, no orange peel. The cost of a classical textured GL rendering.
 #include "common_math.glsl"
 #include "common_coat.glsl"
+#include "common_output.glsl"
 
 #if defined VERTEX_SHADER
 // multi-pass draws depth-test EQUAL across programs: clip positions must be bit-identical
@@ -34,6 +35,6 @@ out vec4 f_colour;
 void main() {
     vec4 baked = texture(u_merged, sphere_map_coord(safe_normalize(v_reflect_eye, vec3(0.0, 0.0, 1.0))));
     vec3 unpainted = v_base_colour * baked.a;
-    f_colour = vec4(finite_or_zero(mix(unpainted, baked.rgb, clamp(v_painted, 0.0, 1.0))), 1.0);
+    f_colour = frame_output(finite_or_zero(mix(unpainted, baked.rgb, clamp(v_painted, 0.0, 1.0))));
 }
 #endif

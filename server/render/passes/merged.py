@@ -20,9 +20,11 @@ class MergedPass:
         self.programs = programs
         self.lightmaps = lightmaps
 
-    def render(self, mesh: MeshGPU, paint: PaintGPU, environment: EnvironmentGPU | None, frame: FrameUniforms) -> None:
+    def render(self, mesh: MeshGPU, paint: PaintGPU, environment: EnvironmentGPU | None, frame: FrameUniforms,
+               display_out: bool = False) -> None:
+        """Draw ``mesh``; ``display_out`` writes display sRGB (common_output.glsl) instead of linear."""
         merged = self.lightmaps.get("merged", paint, environment, frame)
-        program = self.programs.get(SHADER, {})
+        program = self.programs.get(SHADER, {"DISPLAY_OUT": True} if display_out else {})
         set_uniforms(program, frame_values(frame))
         bind_textures(program, {"u_merged": merged})
         mesh.vao(program).render(moderngl.TRIANGLES)

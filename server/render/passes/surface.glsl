@@ -6,12 +6,14 @@
 //   LIGHT_SPHEREMAP  lights baked into a reflection-space sphere map (lightmap.glsl)
 //   ENV_CUBE / ENV_SPHERE  environment for the coat (none: no coat term)
 //   PEEL, FLAKES, TABLE_TA   see common_surface.glsl / common_table.glsl
+//   DISPLAY_OUT      write display sRGB instead of scene-linear (common_output.glsl)
 // Unpainted parts (painted = 0: glass, tyres, trim) are Lambertian with the mesh's base colour.
 #include "common_math.glsl"
 #include "common_table.glsl"
 #include "common_surface.glsl"
 #include "common_lights.glsl"
 #include "common_coat.glsl"
+#include "common_output.glsl"
 
 #if defined VERTEX_SHADER
 // multi-pass draws depth-test EQUAL across programs: clip positions must be bit-identical
@@ -97,6 +99,6 @@ void main() {
     paint += coat_reflection(N_coat, V);
 #endif
     vec3 unpainted = v_base_colour * irradiance;
-    f_colour = vec4(finite_or_zero(mix(unpainted, paint, clamp(v_painted, 0.0, 1.0))), 1.0);
+    f_colour = frame_output(finite_or_zero(mix(unpainted, paint, clamp(v_painted, 0.0, 1.0))));
 }
 #endif
