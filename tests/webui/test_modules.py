@@ -69,7 +69,7 @@ def test_share_link_round_trips_and_sanitises(module_page):
              st.paints = ['a', 'b']; st.layout = { kind: 'wipe', divider: 0.25 };
              st.camera.azimuth_deg = 123.456; st.lights = [{ azimuth_deg: 10, elevation_deg: 20, irradiance: 0.5, cct_K: 3200 }];
              const back = s.decodeHash(s.encodeHash(st));
-             const wild = s.sanitize({ paints: ['x', 'y', 'z'], layout: { kind: 'grid' },
+             const wild = s.sanitize({ paints: ['v', 'w', 'x', 'y', 'z'], layout: { kind: 'grid' },
                                       camera: { elevation_deg: 500, fov_deg: -3, distance_m: NaN },
                                       exposure_ev: 99, lights: [{ cct_K: 100, irradiance: -1 }] });
              return { back, wild, garbage: s.decodeHash('#s=%%%') };
@@ -81,8 +81,8 @@ def test_share_link_round_trips_and_sanitises(module_page):
     assert back["lights"][0]["cct_K"] == 3200
     assert result["garbage"] is None
     wild = result["wild"]
-    # a grid of three is not a SceneState: the page shows the first two
-    assert wild["paints"] == ["x", "y"] and wild["layout"]["kind"] == "grid"
+    # a grid shows at most four paints: the page keeps the first four
+    assert wild["paints"] == ["v", "w", "x", "y"] and wild["layout"]["kind"] == "grid"
     # whatever a link holds, the page's state validates as a SceneState
     SceneState.model_validate({k: v for k, v in wild.items() if k != "interacting"} | {"interacting": False})
     assert json.dumps(wild["camera"]["elevation_deg"]) == "89.9" and wild["exposure_ev"] == 10
