@@ -161,7 +161,7 @@ NO_PAINT_IN_VIEW = {"1e6 m", "fov 170 deg"}
 #: Cases that break the bound today (measured; see docs/results/hardcases.md): strict, so the
 #: marker must go once the cause is fixed.
 OPEN = {
-    "inside the car": "0.1 deg step moves a pixel by ΔE00 ~18 (3x3 means) at 0.4 m inside the body; cause not found yet",
+    "inside the car": "0.1 deg step moves a pixel by ΔE00 ~18-25 (3x3 means) at 0.4 m inside the body; cause not found yet",
     "64 lights": "0.1 deg step moves a pixel by ΔE00 ~6-8 with 64 narrow coat-lobe highlights; cause not found yet",
 }
 
