@@ -89,7 +89,7 @@ def render_gbuffer(renderer, state: SceneState, size: tuple[int, int] | None = N
         ctx.scissor = cell.scissor
         frame = frame_uniforms(state, cell.viewport[2] / max(cell.viewport[3], 1), mesh)
         set_uniforms(program, frame_values(frame))
-        mesh.vao(program).render(moderngl.TRIANGLES)
+        mesh.draw(program, frame)
         x, y, w, h = cell.scissor
         index[height - (y + h):height - y, x:x + w] = cell.paint_index
     ctx.scissor = None

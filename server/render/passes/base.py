@@ -40,6 +40,29 @@ def closed_edge_fraction(indices: np.ndarray, positions: np.ndarray) -> float:
     return float(np.isin(b * n + a, forward).mean())
 
 
+#: Front-to-back draw order (fewer fragments shaded behind nearer ones: llvmpipe tests depth
+#: before the fragment shader). The triangles are pre-sorted by centroid depth along each of these
+#: view directions (6 axes + 8 diagonals; the nearest to the camera's is drawn), one index range
+#: each, so nothing is sorted per frame. Measured on the car at 1280x720 (2-core CPU, llvmpipe):
+#: 1.42 fragments rasterised per covered pixel, 1.20 shaded in the file's order.
+ORDER_DIRECTIONS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]
+                            + [[x, y, z] for x in (1, -1) for y in (1, -1) for z in (1, -1)], np.float64)
+ORDER_DIRECTIONS /= np.linalg.norm(ORDER_DIRECTIONS, axis=1, keepdims=True)
+#: Below this many triangles the extra index ranges are not worth their memory (14 x the IBO).
+ORDER_MIN_TRIANGLES = 20_000
+
+
+def depth_orders(indices: np.ndarray, positions: np.ndarray, directions: np.ndarray = ORDER_DIRECTIONS) -> np.ndarray:
+    """(len(directions) + 1, T * 3) index lists: the file's order first, then the triangles sorted
+    front to back for a camera looking along each (unit) direction (centroid . d ascending)."""
+    tri = np.asarray(indices, np.uint32).reshape(-1, 3)
+    centroids = np.asarray(positions, np.float64)[tri].mean(axis=1)
+    orders = [tri.reshape(-1)]
+    for d in directions:
+        orders.append(tri[np.argsort(centroids @ d, kind="stable")].reshape(-1))
+    return np.stack(orders)
+
+
 class MeshGPU:
     """A :class:`server.render.mesh.Mesh` uploaded once: one interleaved VBO and an IBO; one VAO
     per program that draws it."""
@@ -57,7 +80,13 @@ class MeshGPU:
             axis=1,
         )
         self.vbo = ctx.buffer(np.ascontiguousarray(vertices).tobytes())
-        self.ibo = ctx.buffer(np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes())
+        indices = np.ascontiguousarray(mesh.indices, dtype=np.uint32).reshape(-1)
+        self.index_count = int(indices.size)
+        self.sorted = self.index_count // 3 >= ORDER_MIN_TRIANGLES
+        if self.sorted:
+            indices = depth_orders(indices, mesh.positions)
+        # index range 0 is the file's order (what a plain vao.render draws), 1.. the sorted ones
+        self.ibo = ctx.buffer(np.ascontiguousarray(indices, dtype=np.uint32).tobytes())
         lo, hi = (np.asarray(b, np.float64) for b in mesh.bounds)
         self.centre = (lo + hi) / 2.0
         self.radius = float(np.linalg.norm(hi - lo) / 2.0)
@@ -78,8 +107,21 @@ class MeshGPU:
             vao = self.ctx.vertex_array(
                 program, [(self.vbo, VERTEX_FORMAT, *VERTEX_ATTRIBUTES)], self.ibo, index_element_size=4, skip_errors=True
             )
+            vao.vertices = self.index_count  # one index range, not all the sorted copies
             self._vaos[program.glo] = vao
         return vao
+
+    def draw(self, program: moderngl.Program, frame: "FrameUniforms | None" = None) -> None:
+        """Draw every triangle with ``program``; with ``frame``, in the pre-sorted front-to-back
+        order nearest the camera's view direction (the same order for every pass of a frame, so
+        the multi-pass depth-EQUAL passes see identical depths)."""
+        vao = self.vao(program)
+        if not self.sorted or frame is None:
+            vao.render(moderngl.TRIANGLES)
+            return
+        forward = -np.asarray(frame.view_rot, np.float64)[2]  # view_rot row 2 is -forward (look_at)
+        k = 1 + int(np.argmax(ORDER_DIRECTIONS @ forward))
+        vao.render(moderngl.TRIANGLES, vertices=self.index_count, first=k * self.index_count)
 
     def release(self) -> None:
         for vao in self._vaos.values():

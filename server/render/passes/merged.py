@@ -27,4 +27,4 @@ class MergedPass:
         program = self.programs.get(SHADER, {"DISPLAY_OUT": True} if display_out else {})
         set_uniforms(program, frame_values(frame))
         bind_textures(program, {"u_merged": merged})
-        mesh.vao(program).render(moderngl.TRIANGLES)
+        mesh.draw(program, frame)

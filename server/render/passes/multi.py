@@ -52,7 +52,7 @@ class _TexturePass:
         set_uniforms(program, frame_values(frame))
         set_uniforms(program, paint_values(paint))
         bind_textures(program, self._textures(paint, environment, extra))
-        mesh.vao(program).render(moderngl.TRIANGLES)
+        mesh.draw(program, frame)
 
 
 class EmbossPassA(_TexturePass):

@@ -47,4 +47,4 @@ class SurfacePass:
         if features.peel:
             textures["u_peel_normal"] = paint.peel_normal
         bind_textures(program, textures)
-        mesh.vao(program).render(moderngl.TRIANGLES)
+        mesh.draw(program, frame)
