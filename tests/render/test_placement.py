@@ -19,10 +19,11 @@ SIZE = (228, 128)
 def _frames(renderer: Renderer, mesh: str, camera: dict) -> tuple[dict, np.ndarray, np.ndarray]:
     frames = {}
     for paint in ("candy-red", "blue-metallic"):
-        # the interactive tier renders at half the viewport, without MSAA: pixels align with the G-buffer
+        # single sample at the G-buffer's size and the full mesh (the interactive tier's coarse car
+        # moves the paint edges by a cluster cell; tests/render/test_coarse.py holds it): pixels align
         state = SceneState(paints=[paint], mesh=mesh, camera=camera,
                            viewport=Viewport(width_px=2 * SIZE[0], height_px=2 * SIZE[1]))
-        frames[paint] = colorimetry.display_to_lab(renderer.render(state, quality="interactive"))
+        frames[paint] = colorimetry.display_to_lab(renderer.render_at(state, SIZE))
     gbuffer = render_gbuffer(renderer, state, size=SIZE)
     return frames, gbuffer.mask, gbuffer.coverage & ~gbuffer.mask
 
