@@ -68,6 +68,14 @@ def unpack_frame(message: bytes) -> tuple[FrameHeader, bytes]:
     return header, jpeg
 
 
-def encode_jpeg(rgb: np.ndarray, quality: int) -> bytes:
-    """(H, W, 3) uint8 sRGB -> baseline JPEG, 4:2:0 (half the bytes of 4:4:4 for a car on grey)."""
-    return simplejpeg.encode_jpeg(np.ascontiguousarray(rgb[..., :3]), quality=quality, colorspace="RGB", colorsubsampling="420")
+def encode_jpeg(rgb: np.ndarray, quality: int, subsampling: str = "420") -> bytes:
+    """(H, W, 3) uint8 sRGB -> baseline JPEG.
+
+    ``subsampling`` '420' while the user drags (half the bytes of 4:4:4 for a car on grey);
+    the still frame uses '444': on the car at 1280x720, quality 92, it takes the still frame's
+    p95 ΔE00 against the reference from 2.91 to 2.35 for 31% more bytes
+    (docs/speed-error.md, `python -m server bench pareto`).
+    """
+    return simplejpeg.encode_jpeg(
+        np.ascontiguousarray(rgb[..., :3]), quality=quality, colorspace="RGB", colorsubsampling=subsampling
+    )

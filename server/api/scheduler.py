@@ -319,7 +319,7 @@ class GLThread:
         try:
             quality = self.settings.frame_quality_still if job.tier == "still" else self.settings.frame_quality_interactive
             t0 = time.perf_counter()
-            jpeg = encode_jpeg(rgb, quality)
+            jpeg = encode_jpeg(rgb, quality, subsampling="444" if job.tier == "still" else "420")
             encode_s = time.perf_counter() - t0
             self.metrics.encode_seconds.labels("jpeg").observe(encode_s)
             header = FrameHeader(
