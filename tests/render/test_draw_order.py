@@ -16,12 +16,17 @@ def test_depth_orders_are_sorted_permutations():
     orders = base.depth_orders(indices.reshape(-1), positions)
     assert orders.shape == (1 + len(base.ORDER_DIRECTIONS), indices.size)
     assert np.array_equal(orders[0], indices.reshape(-1))
-    key = lambda tri: tuple(map(tuple, np.sort(tri.reshape(-1, 3), axis=0)))
     for order, d in zip(orders[1:], base.ORDER_DIRECTIONS):
         tri = order.reshape(-1, 3)
         assert sorted(map(tuple, tri)) == sorted(map(tuple, indices))  # a permutation of whole triangles
         depth = positions[tri].mean(axis=1) @ d
-        assert np.all(np.diff(depth) >= -1e-12)  # nearest first for a camera looking along d
+        slab = np.floor((depth - depth.min()) / (np.ptp(depth) + 1e-12) * base.ORDER_SLABS).clip(0, base.ORDER_SLABS - 1)
+        assert np.all(np.diff(slab) >= 0)  # nearest slab first for a camera looking along d
+        assert np.ptp(depth[: len(depth) // 4]) < np.ptp(depth)  # and really sorted, not the file order
+        # inside a slab the file's order is kept (vertex-cache locality)
+        first = slab == slab[0]
+        original = {tuple(t): i for i, t in enumerate(indices)}
+        assert np.all(np.diff([original[tuple(t)] for t in tri[first]]) > 0)
 
 
 def test_sorted_draw_gives_the_same_frame(renderer, monkeypatch):

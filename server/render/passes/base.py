@@ -50,16 +50,25 @@ ORDER_DIRECTIONS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0
 ORDER_DIRECTIONS /= np.linalg.norm(ORDER_DIRECTIONS, axis=1, keepdims=True)
 #: Below this many triangles the extra index ranges are not worth their memory (14 x the IBO).
 ORDER_MIN_TRIANGLES = 20_000
+#: Depth slabs of the sort: within a slab the file's order stays, which keeps neighbouring
+#: triangles together for llvmpipe's post-transform vertex cache. Measured on the car (2-core CPU,
+#: llvmpipe, same run): 16 slabs vs an exact sort, 1280x720 -8 %, 640x360 -10 %; 64: -6 / -11 %;
+#: 256: -5 / -6 %.
+ORDER_SLABS = 16
 
 
-def depth_orders(indices: np.ndarray, positions: np.ndarray, directions: np.ndarray = ORDER_DIRECTIONS) -> np.ndarray:
-    """(len(directions) + 1, T * 3) index lists: the file's order first, then the triangles sorted
-    front to back for a camera looking along each (unit) direction (centroid . d ascending)."""
+def depth_orders(indices: np.ndarray, positions: np.ndarray, directions: np.ndarray = ORDER_DIRECTIONS,
+                 slabs: int = ORDER_SLABS) -> np.ndarray:
+    """(len(directions) + 1, T * 3) index lists: the file's order first, then the triangles in
+    ``slabs`` depth slabs front to back for a camera looking along each (unit) direction
+    (slab of centroid . d ascending; the file's order inside a slab)."""
     tri = np.asarray(indices, np.uint32).reshape(-1, 3)
     centroids = np.asarray(positions, np.float64)[tri].mean(axis=1)
     orders = [tri.reshape(-1)]
     for d in directions:
-        orders.append(tri[np.argsort(centroids @ d, kind="stable")].reshape(-1))
+        depth = centroids @ d
+        slab = np.floor((depth - depth.min()) / (np.ptp(depth) + 1e-12) * slabs).clip(0, slabs - 1)
+        orders.append(tri[np.argsort(slab, kind="stable")].reshape(-1))
     return np.stack(orders)
 
 
