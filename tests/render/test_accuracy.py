@@ -20,7 +20,10 @@ from server.scene import SceneState, Viewport
 
 from .imagecheck import assert_delta_E
 
-SIZE = (200, 150)
+#: 16:9 at 150 rows (267 / 150 >= 16/9): the camera's own vertical fov, so the car and sphere fill
+#: the frame as they did at 200 x 150 before narrow viewports kept the 16:9 horizontal fov (the
+#: extra columns are background) and docs/renderer.md's accuracy table still applies
+SIZE = (267, 150)
 #: four built-in paints: a flaked metallic, a solid, a colour-shift (MERL fit) and a silver
 PAINTS = ("blue-metallic", "red-solid", "merl-colour-shift", "silver-metallic")
 CAMERAS = {
