@@ -23,7 +23,7 @@ WHERE_TESTED = {
     "zero-length and NaN normals from a file": "tests/render/test_hardcases.py::test_nan_and_zero_normals_from_a_file; "
                                                "tests/render/test_mesh.py::test_zero_nan_and_flipped_normals_are_repaired; tests/render/test_hard_cases.py::test_degenerate_and_nan_normals",
     "1-pixel viewports": "tests/render/test_hard_cases.py::test_one_pixel_viewport; tests/render/test_hardcases.py::test_one_pixel_frame_every_mode, "
-                         "::test_one_pixel_grid (xfail: ZeroDivisionError, renderer bug)",
+                         "::test_one_pixel_grid",
     "over-cap viewports refused": "tests/render/test_hardcases.py::test_over_cap_viewports_are_refused_naming_the_field; tests/test_scene.py",
     "0, 1 and 64 lights": "tests/render/test_hard_cases.py::test_light_counts; tests/render/test_hardcases.py::test_continuous..[64 lights] (xfail)",
     "lights below the horizon": "tests/render/test_hard_cases.py::test_lights_below_horizon_light_nothing; tests/render/test_hardcases.py::test_continuous..[lights below the horizon]",

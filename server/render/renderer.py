@@ -112,6 +112,13 @@ def effective_fov_deg(fov_deg: float, aspect: float) -> float:
     return min(math.degrees(2.0 * half), MAX_FOV_DEG)
 
 
+def check_frame_size(size: tuple[int, int]) -> None:
+    """Refuse a frame size outside 1..MAX_FRAME_SIDE_PX per side, naming it."""
+    width, height = size
+    if not (1 <= width <= MAX_FRAME_SIDE_PX and 1 <= height <= MAX_FRAME_SIDE_PX):
+        raise ValueError(f"size: {width}x{height} px, each side must be 1..{MAX_FRAME_SIDE_PX}")
+
+
 def frame_uniforms(state: SceneState, aspect: float, mesh: MeshGPU) -> FrameUniforms:
     eye = state.camera.eye()
     target = np.asarray(state.camera.target_m, dtype=np.float64)
@@ -315,6 +322,7 @@ class Renderer:
         """As :meth:`render` at an explicit frame ``size`` (width, height) and MSAA ``samples``
         (benchmarks: the paper's 500 x 500 without antialiasing); ``coarse`` draws the
         interactive tier's vertex-clustered mesh (not exact; :data:`INTERACTIVE_CLUSTER_PX`)."""
+        check_frame_size(size)
         targets = self._draw(state, size, samples, labels, direct=self.fold_display, coarse=coarse)
         frame = self.compositor.read(targets)
         check_gl(self.ctx, "Renderer.render")
@@ -324,6 +332,7 @@ class Renderer:
         """The scene-linear frame (H, W, 4) float32 before the display transform (alpha: 1 where
         geometry was drawn), for comparisons against the reference evaluator."""
         size = size or self.frame_size(state, "still")
+        check_frame_size(size)
         targets = self._draw(state, size, samples, labels=False)
         image = self.compositor.read_linear(targets)
         check_gl(self.ctx, "Renderer.render_linear")
@@ -382,8 +391,10 @@ class Renderer:
         self.last_tiers = []
         label_list = []
         for cell in cells:
+            if cell.viewport[2] <= 0 or cell.viewport[3] <= 0:
+                continue  # a grid cell of a 1-pixel frame has no pixels to draw
             paint = self.paint(state.paints[cell.paint_index])
-            aspect = cell.viewport[2] / max(cell.viewport[3], 1)
+            aspect = cell.viewport[2] / cell.viewport[3]
             frame = frame_uniforms(state, aspect, mesh)
             fov_deg = effective_fov_deg(state.camera.fov_deg, aspect)
             ppm = lod.pixels_per_metre(float(np.linalg.norm(state.camera.eye() - mesh.centre)), fov_deg, cell.viewport[3])

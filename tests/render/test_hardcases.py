@@ -234,20 +234,26 @@ def test_one_pixel_frame_every_mode(hr, passes, light_mode):
     assert hr.render(state, quality="still").shape == (1, 1, 3)
 
 
-@pytest.mark.xfail(strict=True, raises=ZeroDivisionError,
-                   reason="a 1-pixel grid leaves a 0-pixel-wide cell and frame_uniforms divides by its aspect "
-                          "(renderer.py; reported in docs/speed-error.md). Remove this marker once fixed.")
-def test_one_pixel_grid(hr):
-    state = SceneState(paints=["red-solid", "blue-metallic"], layout={"kind": "grid"},
-                       viewport=Viewport(width_px=1, height_px=1))
+@pytest.mark.parametrize("paints", [2, 3, 4])
+def test_one_pixel_grid(hr, paints):
+    # a 1-pixel frame leaves 0-pixel cells in a grid: they are skipped, never divided by
+    state = SceneState(paints=["red-solid", "blue-metallic", "red-solid", "blue-metallic"][:paints],
+                       layout={"kind": "grid"}, viewport=Viewport(width_px=1, height_px=1))
     frame = hr.render(state, quality="still")
     assert frame.shape == (1, 1, 3)
+    _finite_bounded(hr.render_linear(state))
 
 
-def test_over_cap_viewports_are_refused_naming_the_field():
+def test_over_cap_viewports_are_refused_naming_the_field(hr):
     for field in ("width_px", "height_px"):
         with pytest.raises(ValidationError, match=field):
             Viewport(**{field: MAX_FRAME_SIDE_PX + 1})
     # devicePixelRatio cannot push a frame over the cap either
     huge = SceneState(viewport=Viewport(width_px=MAX_FRAME_SIDE_PX, height_px=MAX_FRAME_SIDE_PX, device_pixel_ratio=4.0))
     assert Renderer.frame_size(huge, "still") == (MAX_FRAME_SIDE_PX, MAX_FRAME_SIDE_PX)
+    # and the explicit-size entry points refuse what the viewport could not ask for
+    for size in ((MAX_FRAME_SIDE_PX + 1, 8), (8, 0)):
+        with pytest.raises(ValueError, match="size"):
+            hr.render_at(SceneState(), size)
+        with pytest.raises(ValueError, match="size"):
+            hr.render_linear(SceneState(), size)
