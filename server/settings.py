@@ -36,7 +36,9 @@ class Settings(BaseSettings):
     frame_quality_interactive: int = Field(70, ge=1, le=100, description="JPEG quality while the user drags")
     frame_quality_still: int = Field(92, ge=1, le=100, description="JPEG quality of the still frame")
     interactive_scale: float = Field(0.5, gt=0.0, le=1.0, description="frame side scale of the interactive tier")
-    still_delay_ms: float = Field(120.0, ge=0.0, description="idle time after the last input before the still frame")
+    still_delay_ms: float = Field(
+        60.0, ge=0.0, description="idle time after the last input before the still frame (60: bench stream, N = 1)"
+    )
     max_frames_in_flight: int = Field(2, ge=1, le=8, description="unacknowledged frames per stream")
     encoder_threads: int = Field(2, ge=1, le=32, description="JPEG encoder pool (the GL thread never encodes)")
     snapshot_max_side_px: int = Field(4096, ge=16, le=4096, description="largest snapshot.png side")
