@@ -3,23 +3,18 @@
 // The normal is the one surface.glsl shades with: interpolated, normalised with the same
 // fallback, flipped on back faces.
 #include "common_math.glsl"
+#include "common_vertex.glsl"
 
 #if defined VERTEX_SHADER
-invariant gl_Position;
-uniform mat4 u_view_proj;
-uniform vec3 u_eye;
-in vec3 in_position;
-in vec3 in_normal;
-in float in_painted;
 out vec3 v_position;
 out vec3 v_normal;
 out float v_painted;
 void main() {
     v_position = in_position;
-    vec3 V = safe_normalize(u_eye - in_position, vec3(0.0, 0.0, 1.0));
-    v_normal = safe_normalize(in_normal, V);
+    vec3 V = vertex_to_eye();
+    v_normal = vertex_normal(V);
     v_painted = in_painted;
-    gl_Position = u_view_proj * vec4(in_position, 1.0);
+    gl_Position = clip_position();
 }
 
 #elif defined FRAGMENT_SHADER

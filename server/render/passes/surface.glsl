@@ -9,6 +9,7 @@
 //   DISPLAY_OUT      write display sRGB instead of scene-linear (common_output.glsl)
 // Unpainted parts (painted = 0: glass, tyres, trim) are Lambertian with the mesh's base colour.
 #include "common_math.glsl"
+#include "common_vertex.glsl"
 #include "common_table.glsl"
 #include "common_surface.glsl"
 #include "common_lights.glsl"
@@ -16,14 +17,6 @@
 #include "common_output.glsl"
 
 #if defined VERTEX_SHADER
-// multi-pass draws depth-test EQUAL across programs: clip positions must be bit-identical
-invariant gl_Position;
-uniform mat4 u_view_proj;
-uniform vec3 u_eye;
-in vec3 in_position;
-in vec3 in_normal;
-in float in_painted;
-in vec3 in_base_colour;
 out vec3 v_position;
 out vec3 v_normal;
 out float v_painted;
@@ -34,15 +27,15 @@ out vec3 v_irradiance; // sum over lights of c E max(N.L, 0) (for unpainted part
 #endif
 void main() {
     v_position = in_position;
-    vec3 V = safe_normalize(u_eye - in_position, vec3(0.0, 0.0, 1.0));
-    v_normal = safe_normalize(in_normal, V);
+    vec3 V = vertex_to_eye();
+    v_normal = vertex_normal(V);
     v_painted = in_painted;
     v_base_colour = in_base_colour;
 #if defined LIGHT_VERTEX
     v_basecoat = basecoat_lights(v_normal, V);
     v_irradiance = irradiance_lights(v_normal);
 #endif
-    gl_Position = u_view_proj * vec4(in_position, 1.0);
+    gl_Position = clip_position();
 }
 
 #elif defined FRAGMENT_SHADER
