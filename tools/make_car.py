@@ -24,6 +24,7 @@ sys.path.insert(0, str(REPO))
 
 from server.render.mesh import CAR_PATH, Mesh, load_mesh  # noqa: E402
 from server.render.meshgen.car import write_car  # noqa: E402
+from server.render.renderer import look_at, perspective  # noqa: E402
 
 _PREVIEW_GLSL = """
 #if defined VERTEX_SHADER
@@ -53,23 +54,6 @@ void main() {
 """
 
 
-def _look_at(eye, target, up=(0.0, 1.0, 0.0)):
-    f = np.asarray(target, float) - eye
-    f /= np.linalg.norm(f)
-    s = np.cross(f, up)
-    s /= np.linalg.norm(s)
-    u = np.cross(s, f)
-    m = np.eye(4)
-    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
-    m[:3, 3] = -m[:3, :3] @ eye
-    return m
-
-
-def _perspective(fov_deg, aspect, near, far):
-    f = 1.0 / np.tan(np.radians(fov_deg) / 2)
-    return np.array([[f / aspect, 0, 0, 0], [0, f, 0, 0], [0, 0, (far + near) / (near - far), 2 * far * near / (near - far)], [0, 0, -1, 0]])
-
-
 def render_views(mesh: Mesh, out: Path, size: int = 480) -> None:
     """Four views (front three-quarter, side, rear three-quarter, top) in a 2 x 2 PNG."""
     import moderngl
@@ -91,7 +75,7 @@ def render_views(mesh: Mesh, out: Path, size: int = 480) -> None:
     for azimuth, elevation in views:
         az, el = np.radians(azimuth), np.radians(elevation)
         eye = centre + 7.5 * np.array([np.cos(el) * np.sin(az), np.sin(el), np.cos(el) * np.cos(az)])
-        mvp = _perspective(35.0, 1.0, 0.1, 50.0) @ _look_at(eye, centre)
+        mvp = perspective(35.0, 1.0, 0.1, 50.0) @ look_at(np.asarray(eye, float), np.asarray(centre, float))
         program["mvp"].write(mvp.T.astype("f4").tobytes())
         program["eye"].value = tuple(eye)
         light = np.array([0.4, 0.8, 0.45])

@@ -167,15 +167,24 @@ def _print_show(info: dict) -> None:
             print(f"  {name:<28} {'x'.join(map(str, t['shape'])):<21} {t['dtype']}")
 
 
-def _cmd_show(args) -> int:
+def _paint_or_exit_code(args) -> tuple[PaintFile | None, int]:
+    """The paint ``args.id`` names (in ``args.dir`` or the catalog), or None and the exit code
+    after saying why on stderr: 1 for an invalid file, 2 for no such paint."""
     try:
         paint = _find(args.id, args.dir)
     except PaintValidationError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 1
+        return None, 1
     if paint is None:
         print(f"error: id: no paint {args.id!r} in {args.dir or _builtin_dir()}", file=sys.stderr)
-        return 2
+        return None, 2
+    return paint, 0
+
+
+def _cmd_show(args) -> int:
+    paint, code = _paint_or_exit_code(args)
+    if paint is None:
+        return code
     info = _show(paint, textures=not args.no_textures)
     if args.json:
         print(json.dumps(info, indent=1))
@@ -187,14 +196,9 @@ def _cmd_show(args) -> int:
 def _cmd_bake(args) -> int:
     from PIL import Image
 
-    try:
-        paint = _find(args.id, args.dir)
-    except PaintValidationError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    paint, code = _paint_or_exit_code(args)
     if paint is None:
-        print(f"error: id: no paint {args.id!r} in {args.dir or _builtin_dir()}", file=sys.stderr)
-        return 2
+        return code
     try:
         textures = paint_textures(paint, args.parametrisation, args.resolution)
     except ValueError as exc:
