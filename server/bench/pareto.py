@@ -9,12 +9,19 @@ quality 50..95. For each:
   paint :data:`TIME_PAINT`; timed in two passes over all configurations, the lower median
   kept (the machine is shared; load changes within a run); the JPEG size is recorded beside it
   (JPEG quality costs bytes on the wire, hardly time);
-* **error**: ΔE00 mean / p95 / max, display-referred, against ``reference.evaluate`` on the
-  renderer's own G-buffer, on :data:`PAINTS` (a colour-shift one among them) x {car, sphere},
-  at :data:`ERROR_SIZE` (the float64 reference costs ~0.1-0.3 s per 7k painted pixels; at
-  1280 x 720 the comparison frames alone would take longer than the ~10 minute budget), leaving
-  out a :data:`EDGE_BAND_PX` band at silhouettes. A reduced scale is rendered smaller and
-  upsampled (bilinear) to the error size, so its cost in sharpness is counted.
+* **error**: ΔE00 mean / p95 / max, display-referred, against ``reference.evaluate`` on
+  :data:`PAINTS` (a colour-shift one among them) x {car, sphere} at :data:`ERROR_SIZE` (the
+  float64 reference costs ~0.1-0.3 s per 7k painted pixels; at 1280 x 720 the comparison
+  frames alone would take longer than the ~10 minute budget). The reference is supersampled:
+  evaluated on the renderer's G-buffer at :data:`REFERENCE_SUPERSAMPLE` x the error size in
+  each axis, composited over the renderer's own frame at that size where no paint is (glass,
+  tyres, background: the reference knows only paint), box-filtered in scene-linear light (as
+  the MSAA resolve does) and display-encoded. So a silhouette pixel is compared with what a
+  perfectly antialiased paint edge shows, and the error is taken over every pixel paint covers
+  at all (``edges`` metric, the one the Pareto front uses). The ``interior`` metric leaves out
+  pixels within :data:`EDGE_BAND_PX` of a silhouette, as the shading comparison of the
+  accuracy tests does. A reduced scale is rendered smaller and upsampled (bilinear) to the error
+  size, so its cost in sharpness is counted.
 
 The reference has no flakes or orange peel; at the error size both are below their LOD
 thresholds (lod.py), so every tier but 'merged' compares like with like.
@@ -34,19 +41,22 @@ PAINTS = ("blue-metallic", "red-solid", "merl-colour-shift", "silver-metallic")
 TIME_PAINT = "blue-metallic"
 TIME_SIZE = (1280, 720)
 ERROR_SIZE = (640, 360)
-#: Painted pixels within this many pixels of a silhouette are left out of the error: the
-#: reference is point-sampled at pixel centres, so an antialiased or upsampled edge pixel (a
-#: mix of paint and background) differs from it by design, not by error.
+#: The ``interior`` metric leaves out painted pixels within this many pixels of a silhouette.
 EDGE_BAND_PX = 2
+#: The reference is evaluated at this many samples per pixel in each axis (3 x 3 = 9, more
+#: than the still tier's 4x MSAA, so an antialiased edge is compared with a finer one).
+REFERENCE_SUPERSAMPLE = 3
 CAMERAS = {
     "car": {"distance_m": 6.5, "target_m": (0.0, 0.6, 0.0), "azimuth_deg": 35.0, "elevation_deg": 12.0},
     "sphere": {"distance_m": 2.4, "target_m": (0.0, 0.5, 0.0), "azimuth_deg": 30.0, "elevation_deg": 15.0},
 }
-#: The product's defaults (table.DEFAULT_RESOLUTION, SceneState, Renderer, settings): the still
-#: frame (scale 1, 4x MSAA, JPEG 92) and the interactive frame (scale 0.5, no AA, JPEG 70).
+#: The product's defaults (table.DEFAULT_RESOLUTION, SceneState, Renderer, settings,
+#: api/frames.py): the still frame (scale 1, 4x MSAA, JPEG 92 4:4:4) and the interactive frame
+#: (scale 0.5, no AA, the coarse car, JPEG 70 4:2:0).
 DEFAULT = {"parametrisation": "hd", "resolution": 256, "light_mode": "explicit", "environment": "cube",
-           "passes": "single", "lod": "auto", "scale": 1.0, "samples": 4, "jpeg": 92, "subsampling": "420"}
-INTERACTIVE = {**DEFAULT, "scale": 0.5, "samples": 1, "jpeg": 70}
+           "passes": "single", "lod": "auto", "scale": 1.0, "samples": 4, "jpeg": 92, "subsampling": "444",
+           "coarse": False}
+INTERACTIVE = {**DEFAULT, "scale": 0.5, "samples": 1, "jpeg": 70, "subsampling": "420", "coarse": True}
 
 
 def configurations(quick: bool = False) -> list[tuple[str, dict]]:
@@ -63,8 +73,9 @@ def configurations(quick: bool = False) -> list[tuple[str, dict]]:
     out += [(f"scale {s} no AA", {**DEFAULT, "scale": s, "samples": 1}) for s in (0.5, 0.75, 1.0)]
     out += [(f"jpeg {q}", {**DEFAULT, "jpeg": q}) for q in (50, 70, 85, 95)]
     out += [(f"interactive jpeg {q}", {**INTERACTIVE, "jpeg": q}) for q in (50, 92)]
-    # the encoder's chroma subsampling (server/api/frames.py uses 4:2:0) and no JPEG at all
-    out += [("jpeg 92 4:4:4", {**DEFAULT, "subsampling": "444"}), ("no JPEG", {**DEFAULT, "jpeg": None})]
+    out += [("interactive full car", {**INTERACTIVE, "coarse": False})]
+    # the still frame's chroma subsampling (api/frames.py: 4:4:4) against 4:2:0, and no JPEG at all
+    out += [("jpeg 92 4:2:0", {**DEFAULT, "subsampling": "420"}), ("no JPEG", {**DEFAULT, "jpeg": None})]
     return out
 
 
@@ -116,9 +127,12 @@ class _Bench:
 
         size = tuple(max(1, int(round(s * config["scale"]))) for s in TIME_SIZE)
         state = self.state(config, TIME_PAINT, "car", size)
-        result = common.time_frames(lambda: self.renderer.render_at(state, size, config["samples"]), repeats, 20.0)
+        def render():
+            return self.renderer.render_at(state, size, config["samples"], coarse=config["coarse"])
+
+        result = common.time_frames(render, repeats, 20.0)
         tier = self.renderer.last_tiers[0]
-        frame = self.renderer.render_at(state, size, config["samples"])
+        frame = render()
         if config["jpeg"] is None:
             encode, result["jpeg_kB"] = {"ms_median": 0.0}, round(frame.nbytes / 1000.0, 1)
         else:
@@ -131,35 +145,46 @@ class _Bench:
         result["total_ms"] = round(result["ms_median"] + encode["ms_median"], 2)
         return result, tier
 
-    def reference(self, paint_id: str, mesh: str):
+    def reference(self, paint_id: str, mesh: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The supersampled reference at ERROR_SIZE (display-referred) and the error masks:
+        'edges' (every pixel paint covers at all) and 'interior' (fully painted pixels more than
+        EDGE_BAND_PX from a silhouette)."""
         from server.paint import environment, reference
         from server.paint.interpolate import MeasurementModel
         from server.render.gbuffer import render_gbuffer
 
         key = (paint_id, mesh)
         if key not in self._references:
-            state = self.state(DEFAULT, paint_id, mesh, ERROR_SIZE, lod="no-peel")
-            g = render_gbuffer(self.renderer, state, size=ERROR_SIZE)
+            k = REFERENCE_SUPERSAMPLE
+            fine = (ERROR_SIZE[0] * k, ERROR_SIZE[1] * k)
+            state = self.state(DEFAULT, paint_id, mesh, fine, lod="no-peel")
+            g = render_gbuffer(self.renderer, state, size=fine)
             paint = self.renderer.paint_file(paint_id)
-            linear = reference.evaluate(g.for_reference(), MeasurementModel.from_paint(paint), state.lights, eye=g.eye,
-                                        paint=paint, environment=environment.load_environment(state.environment))
-            self._references[key] = (common.display(linear), interior(g.mask, EDGE_BAND_PX))
+            painted = reference.evaluate(g.for_reference(), MeasurementModel.from_paint(paint), state.lights, eye=g.eye,
+                                         paint=paint, environment=environment.load_environment(state.environment))
+            linear = np.where(g.mask[..., None], painted, self.renderer.render_linear(state, size=fine)[..., :3])
+            h, w = ERROR_SIZE[1], ERROR_SIZE[0]
+            resolved = linear.reshape(h, k, w, k, 3).mean(axis=(1, 3))
+            coverage = g.mask.reshape(h, k, w, k).mean(axis=(1, 3))
+            masks = {"edges": coverage > 0.0, "interior": interior(coverage >= 1.0, EDGE_BAND_PX)}
+            self._references[key] = (common.display(resolved), masks)
         return self._references[key]
 
-    def error(self, config: dict, paint_id: str, mesh: str, tier: str) -> dict:
+    def error(self, config: dict, paint_id: str, mesh: str, tier: str) -> dict[str, dict]:
+        """ΔE00 statistics of one configuration's frame (after JPEG) per metric ('edges', 'interior')."""
         import simplejpeg
         from PIL import Image
 
-        expected, mask = self.reference(paint_id, mesh)
+        expected, masks = self.reference(paint_id, mesh)
         size = tuple(max(1, int(round(s * config["scale"]))) for s in ERROR_SIZE)
         state = self.state(config, paint_id, mesh, size, lod=tier)
-        frame = self.renderer.render_at(state, size, config["samples"], labels=False)
+        frame = self.renderer.render_at(state, size, config["samples"], labels=False, coarse=config["coarse"])
         if size != ERROR_SIZE:
             frame = np.asarray(Image.fromarray(frame).resize(ERROR_SIZE, Image.BILINEAR))
         if config["jpeg"] is not None:
             frame = simplejpeg.decode_jpeg(simplejpeg.encode_jpeg(np.ascontiguousarray(frame), quality=config["jpeg"],
                                                                   colorspace="RGB", colorsubsampling=config["subsampling"]))
-        return common.delta_E_stats(frame, expected, mask)
+        return {metric: common.delta_E_stats(frame, expected, mask) for metric, mask in masks.items()}
 
 
 def _plot(rows: list[dict], path) -> None:
@@ -180,7 +205,7 @@ def _plot(rows: list[dict], path) -> None:
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("frame time at 1280x720 incl. JPEG, ms (median; 2-core CPU, llvmpipe)")
-    ax.set_ylabel("p95 ΔE00 vs reference (mean over 4 paints x car, sphere)")
+    ax.set_ylabel("p95 ΔE00 vs supersampled reference, silhouettes included\n(mean over 4 paints x car, sphere)")
     ax.set_title("Speed against error (red stars: the defaults)")
     ax.grid(alpha=0.3, which="both")
     ax.legend()
@@ -215,32 +240,44 @@ def run(args: argparse.Namespace) -> int:
             timing = {**first[label], "jpeg_kB": timing["jpeg_kB"]}
         timing["total_ms_passes"] = [first[label]["total_ms"], timing["total_ms"]]
         errors = {f"{p}/{m}": bench.error(config, p, m, tier) for p in paints for m in ("car", "sphere")}
-        stats = {s: round(float(np.mean([e[s] for e in errors.values()])), 3) for s in ("mean", "p95", "max")}
+
+        def averaged(metric):
+            return {s: round(float(np.mean([e[metric][s] for e in errors.values()])), 3) for s in ("mean", "p95", "max")}
+
+        stats, inner = averaged("edges"), averaged("interior")
         row = {"label": label, **config, "tier_at_1280x720": tier, **timing, **stats,
-               "p95_worst": max(e["p95"] for e in errors.values()), "per_paint": errors}
+               "p95_worst": max(e["edges"]["p95"] for e in errors.values()),
+               "interior": {**inner, "p95_worst": max(e["interior"]["p95"] for e in errors.values())}, "per_paint": errors}
         rows.append(row)
         print(f"[{k + 1}/{len(configs)} {time.perf_counter() - start:5.0f} s] {label:<24} {row['total_ms']:8.1f} ms  "
-              f"ΔE00 mean {stats['mean']:.3f} p95 {stats['p95']:.3f} max {stats['max']:.1f}  ({tier})", flush=True)
+              f"ΔE00 mean {stats['mean']:.3f} p95 {stats['p95']:.3f} max {stats['max']:.1f}; "
+              f"interior p95 {inner['p95']:.3f}  ({tier})", flush=True)
     for row, on in zip(rows, pareto_front([(r["total_ms"], r["p95"]) for r in rows])):
         row["pareto"] = on
+    for row, on in zip(rows, pareto_front([(r["total_ms"], r["interior"]["p95"]) for r in rows])):
+        row["interior"]["pareto"] = on
     defaults = {r["label"]: r["pareto"] for r in rows if r["label"].startswith("default")}
     print("defaults on the Pareto front:", defaults, flush=True)
     info["load_average_1min_end"] = common.machine()["load_average_1min"]
     command = "python -m server bench pareto" + (" --quick" if args.quick else "")
-    payload = {"machine": info, "command": command, "time_size": TIME_SIZE, "error_size": ERROR_SIZE, "paints": paints,
+    payload = {"machine": info, "command": command, "time_size": TIME_SIZE, "error_size": ERROR_SIZE,
+               "reference_supersample": REFERENCE_SUPERSAMPLE, "edge_band_px": EDGE_BAND_PX, "paints": paints,
                "time_paint": TIME_PAINT, "defaults_on_front": defaults, "rows": rows}
     print("wrote", common.write_json(NAME, payload))
     table = common.markdown_table(
         ["configuration", "tier", "render ms", "JPEG ms", "total ms", "JPEG kB", "ΔE00 mean", "p95", "max", "worst p95",
-         "Pareto"],
+         "Pareto", "interior mean", "interior p95", "Pareto (interior)"],
         [[r["label"], r["tier_at_1280x720"], r["ms_median"], r["jpeg_ms"], r["total_ms"], r["jpeg_kB"], r["mean"], r["p95"], r["max"],
-          r["p95_worst"], "yes" if r["pareto"] else ""] for r in rows])
+          r["p95_worst"], "yes" if r["pareto"] else "", r["interior"]["mean"], r["interior"]["p95"],
+          "yes" if r["interior"]["pareto"] else ""] for r in rows])
     md = "\n".join([
         "# Speed against error", "",
         f"{common.machine_line(info)}. Time: median render + readback of the car at {TIME_SIZE[0]}x{TIME_SIZE[1]} "
         f"({TIME_PAINT}) + JPEG encode. Error: ΔE00 against the reference evaluator at {ERROR_SIZE[0]}x{ERROR_SIZE[1]} "
-        f"(mean over {', '.join(paints)} x car, sphere; after JPEG; painted pixels more than {EDGE_BAND_PX} px from a "
-        f"silhouette). Command: `{command}`.", "",
+        f"(mean over {', '.join(paints)} x car, sphere; after JPEG), the reference supersampled "
+        f"{REFERENCE_SUPERSAMPLE}x{REFERENCE_SUPERSAMPLE} per pixel and box-filtered in linear light; ΔE00 mean / p95 / max "
+        f"over every pixel paint covers (silhouettes included; the Pareto front is on this p95), and the interior metric "
+        f"over fully painted pixels more than {EDGE_BAND_PX} px from a silhouette. Command: `{command}`.", "",
         table, "", f"Defaults on the Pareto front: {defaults}.", "", "![pareto](../pareto.png)"])
     print("wrote", common.write_markdown(NAME, md))
     _plot(rows, common.DOCS / "pareto.png")

@@ -1,0 +1,71 @@
+"""The speed-against-error study's measuring parts (issue 6 item 2): the Pareto front and the
+supersampled, edge-aware reference (small frames; the benchmark runs the full-size study)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from server.bench import pareto
+from server.bench.common import delta_E_stats
+
+SMALL = (128, 72)
+
+
+def test_pareto_front_keeps_only_undominated_points():
+    points = [(10.0, 3.0), (20.0, 1.0), (15.0, 3.5), (10.0, 3.0), (30.0, 1.0), (5.0, 9.0)]
+    assert pareto.pareto_front(points) == [True, True, False, True, False, True]
+
+
+def test_every_configuration_names_each_factor():
+    configs = pareto.configurations()
+    labels = [label for label, _ in configs]
+    assert len(labels) == len(set(labels))
+    assert {tuple(sorted(c)) for _, c in configs} == {tuple(sorted(pareto.DEFAULT))}
+
+
+@pytest.fixture
+def bench(gl_ctx, monkeypatch):
+    monkeypatch.setattr(pareto, "ERROR_SIZE", SMALL)
+    b = pareto._Bench(gl_ctx)
+    yield b
+    b.renderer.release()
+
+
+def test_supersampled_reference_agrees_inside_and_rewards_antialiased_edges(bench):
+    """Inside the sphere the 3x3 box-filtered reference is the point-sampled one where the image
+    is smooth (the median pixel; the softboxes' reflected edges differ within a pixel, which is
+    what supersampling is for); at the silhouette 4x MSAA is closer to it than one sample a
+    pixel, which a point-sampled reference (an edge pixel all paint or none) would not show."""
+    from server.bench.common import display
+    from server.paint import colorimetry, environment, reference
+    from server.paint.interpolate import MeasurementModel
+    from server.render.gbuffer import render_gbuffer
+
+    paint_id = "blue-metallic"
+    expected, masks = bench.reference(paint_id, "sphere")
+    assert np.isfinite(expected).all() and expected.min() >= 0.0 and expected.max() <= 1.0
+    edges, inner = masks["edges"], masks["interior"]
+    assert inner.sum() > 500 and (inner & ~edges).sum() == 0
+    band = edges & ~pareto.interior(edges, 1)
+    assert band.sum() > 50, "the silhouette has pixels to compare"
+
+    state = bench.state(pareto.DEFAULT, paint_id, "sphere", SMALL, lod="no-peel")
+    g = render_gbuffer(bench.renderer, state, size=SMALL)
+    paint = bench.renderer.paint_file(paint_id)
+    point = reference.evaluate(g.for_reference(), MeasurementModel.from_paint(paint), state.lights, eye=g.eye,
+                               paint=paint, environment=environment.load_environment(state.environment))
+    per_pixel = colorimetry.delta_E_2000(colorimetry.display_to_lab(display(point)), colorimetry.display_to_lab(expected))
+    assert np.median(per_pixel[inner & g.mask]) < 0.3
+
+    config = {**pareto.DEFAULT, "jpeg": None}
+    msaa = bench.error(config, paint_id, "sphere", "no-peel")
+    single = bench.error({**config, "samples": 1}, paint_id, "sphere", "no-peel")
+    assert msaa["edges"]["pixels"] == single["edges"]["pixels"] == int(edges.sum())
+    assert abs(msaa["interior"]["mean"] - single["interior"]["mean"]) < 0.5 * single["interior"]["mean"] + 0.1
+
+    def silhouette_error(samples):
+        frame = bench.renderer.render_at(state, SMALL, samples, labels=False)
+        return delta_E_stats(frame, expected, band)["mean"]
+
+    assert silhouette_error(4) < 0.7 * silhouette_error(1)
