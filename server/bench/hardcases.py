@@ -1,10 +1,10 @@
 """``python -m server bench hardcases``: the numerical hard cases of issue 6 item 4, measured.
 
-For every continuity case of tests/render/test_hardcases.py (the very states the test holds),
-the largest ΔE00 a 0.1 deg camera step moves a pixel by, away from silhouettes and material
-edges, per pixel and on 3 x 3 local means, with the frames checked finite and bounded; and the
-list of every hard case the issue names with the test that holds it. Writes
-docs/results/hardcases.json and .md.
+For every continuity case of :mod:`server.render.hardcases` (the states
+tests/render/test_hardcases.py holds to the bound), the largest ΔE00 a 0.1 deg camera step moves
+a pixel by, away from silhouettes and material edges, per pixel and on 3 x 3 local means, with
+the frames checked finite and bounded; and the list of every hard case the issue names with the
+test that holds it. Writes docs/results/hardcases.json and .md.
 """
 
 from __future__ import annotations
@@ -16,17 +16,17 @@ from server.bench import common
 NAME = "hardcases"
 #: Every case issue 6 item 4 names -> where it is tested (file::test).
 WHERE_TESTED = {
-    "grazing theta in [89, 90] deg": "tests/render/test_hardcases.py::test_grazing_theta_89_to_90, ::test_continuous..[grazing 89*]; "
-                                     "tests/paint/test_geometry.py (theta exactly 90); tests/render/test_hard_cases.py::test_extreme_cameras[grazing]",
+    "grazing theta in [89, 90] deg": "tests/render/test_hardcases.py::test_grazing_theta_89_to_90, ::test_continuous..[grazing 89*], "
+                                     "::test_extreme_cameras_every_mode[grazing]; tests/paint/test_geometry.py (theta exactly 90)",
     "alpha 0 and 1e-7": "tests/render/test_hardcases.py::test_mirror_direction_alpha_0_and_1e7; tests/paint/test_environment.py (1e-7 off the sphere map's pole)",
-    "sphere map singular direction": "tests/render/test_hard_cases.py::test_sphere_map_singular_direction; tests/paint/test_environment.py",
-    "zero-length and NaN normals from a file": "tests/render/test_hardcases.py::test_nan_and_zero_normals_from_a_file; "
-                                               "tests/render/test_mesh.py::test_zero_nan_and_flipped_normals_are_repaired; tests/render/test_hard_cases.py::test_degenerate_and_nan_normals",
-    "1-pixel viewports": "tests/render/test_hard_cases.py::test_one_pixel_viewport; tests/render/test_hardcases.py::test_one_pixel_frame_every_mode, "
-                         "::test_one_pixel_grid",
+    "sphere map singular direction": "tests/render/test_hardcases.py::test_sphere_map_singular_direction; tests/paint/test_environment.py",
+    "zero-length and NaN normals from a file": "tests/render/test_hardcases.py::test_nan_and_zero_normals_from_a_file, "
+                                               "::test_degenerate_and_nan_normals_shade_finite_unrepaired; "
+                                               "tests/render/test_mesh.py::test_zero_nan_and_flipped_normals_are_repaired",
+    "1-pixel viewports": "tests/render/test_hardcases.py::test_one_pixel_frame_every_mode, ::test_one_pixel_grid",
     "over-cap viewports refused": "tests/render/test_hardcases.py::test_over_cap_viewports_are_refused_naming_the_field; tests/test_scene.py",
-    "0, 1 and 64 lights": "tests/render/test_hard_cases.py::test_light_counts; tests/render/test_hardcases.py::test_continuous..[64 lights] (xfail)",
-    "lights below the horizon": "tests/render/test_hard_cases.py::test_lights_below_horizon_light_nothing; tests/render/test_hardcases.py::test_continuous..[lights below the horizon]",
+    "0, 1 and 64 lights": "tests/render/test_hardcases.py::test_light_counts, ::test_continuous..[64 lights]",
+    "lights below the horizon": "tests/render/test_hardcases.py::test_lights_below_horizon_light_nothing, ::test_continuous..[lights below the horizon]",
     "L* up to 400 at the specular": "tests/paint/test_interpolate.py::test_specular_L400_and_colours_far_outside_srgb; tests/paint/test_table.py; "
                                     "tests/render/test_hardcases.py::test_continuous..[L* 400 specular]",
     "out-of-gamut Lab": "tests/paint/test_colorimetry.py::test_far_out_of_gamut_lab_maps_to_finite_nonnegative_rgb; tests/paint/test_table.py; "
@@ -34,11 +34,12 @@ WHERE_TESTED = {
     "three-angle measurement": "tests/paint/test_importer.py::test_three_angle_export_with_spectra_is_consistent; tests/render/test_hardcases.py::test_continuous..[three-angle]",
     "duplicated and conflicting samples": "tests/paint/test_interpolate.py::test_duplicates_are_merged_and_conflicts_reported; "
                                           "tests/render/test_hardcases.py::test_continuous..[duplicated + conflicting]",
-    "exposure extremes": "tests/paint/test_colorimetry.py::test_exposure_extremes_stay_bounded; tests/render/test_hard_cases.py::test_exposure_extremes",
-    "camera inside the car": "tests/render/test_hard_cases.py::test_extreme_cameras[inside]; tests/render/test_hardcases.py::test_continuous..[inside the car] (xfail)",
-    "camera at 1e6 m": "tests/render/test_hard_cases.py::test_extreme_cameras[far]; tests/render/test_hardcases.py::test_continuous..[1e6 m]",
-    "fov 1 and 170 deg": "tests/render/test_hard_cases.py::test_extreme_cameras[fov1, fov170]; tests/render/test_hardcases.py::test_continuous..[fov *]",
-    "continuity (0.1 deg step, finite differences)": "tests/render/test_hardcases.py::test_continuous_under_a_small_camera_step",
+    "exposure extremes": "tests/paint/test_colorimetry.py::test_exposure_extremes_stay_bounded; tests/render/test_hardcases.py::test_exposure_extremes",
+    "camera inside the car": "tests/render/test_hardcases.py::test_extreme_cameras_every_mode[inside], ::test_continuous..[inside the car] (xfail: see OPEN)",
+    "camera at 1e6 m": "tests/render/test_hardcases.py::test_extreme_cameras_every_mode[far], ::test_continuous..[1e6 m]",
+    "fov 1 and 170 deg": "tests/render/test_hardcases.py::test_extreme_cameras_every_mode[fov1, fov170], ::test_continuous..[fov *]",
+    "continuity (0.1 deg step, finite differences)": "tests/render/test_hardcases.py::test_continuous_under_a_small_camera_step, "
+                                                     "::test_edges_find_the_silhouette_and_leave_the_smooth_body",
 }
 
 
@@ -52,15 +53,15 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from server.paint.catalog import load_builtin_paints
+    from server.render import hardcases as cases
     from server.render.context import create_context
     from server.render.renderer import Renderer
     from server.scene import Viewport
-    from tests.render import test_hardcases as cases  # the tested states, not a copy of them
 
     width, height = (int(v) for v in args.size.lower().split("x"))
     ctx = create_context()
     catalog = load_builtin_paints()
-    renderer = Renderer(ctx, paints=lambda pid: cases.HARD[pid] if pid in cases.HARD else catalog[pid])
+    renderer = Renderer(ctx, paints=cases.paint_lookup(catalog))
     info = common.machine(ctx)
     print(f"machine: {common.machine_line(info)}", flush=True)
     rows = []
@@ -88,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
         common.markdown_table(["case", "paint", "mesh", "px compared", "max ΔE00 per pixel", "max ΔE00 3x3 mean", "held on", "within 5"],
                               [[r["case"], r["paint"], r["mesh"], r["pixels_compared"], r["max_dE_per_pixel"],
                                 r["max_dE_local_mean"], r["held_on"], "yes" if r["within_5"] else "NO (open)"] for r in rows]),
+        "", "## Open cases", "",
+        *([f"- **{name}**: {why}." for name, why in cases.OPEN.items()] or ["None."]),
         "", "## Where each case is tested", "",
         common.markdown_table(["case", "tests"], [[k, v] for k, v in WHERE_TESTED.items()]),
     ])

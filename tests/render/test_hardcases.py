@@ -1,67 +1,39 @@
-"""Numerical hard cases of issue 6 item 4 that tests/render/test_hard_cases.py and tests/paint/
-do not already cover, at small viewports: hard paints (L* 400 at the specular, out-of-gamut Lab,
-a three-angle measurement, duplicated and conflicting samples) through the GPU, the mirror
-direction (alpha 0 and 1e-7), grazing theta in [89, 90] deg, normals from a broken file,
-1-pixel and over-cap viewports, and the continuity of the image under a 0.1 deg camera step.
-
-Continuity: a 0.1 deg orbit step may move no pixel by more than ΔE00 5, away from silhouettes.
-Left out (found from the renderer's G-buffer of both frames): pixels within :data:`EDGE_BAND_PX`
-of the coverage boundary, of the painted / unpainted boundary (a material edge moves like a
-silhouette) and of depth discontinuities (one part in front of another).
-"""
+"""Numerical hard cases of issue 6 item 4 (the cases and the continuity measurement live in
+server/render/hardcases.py, which ``python -m server bench hardcases`` also runs): no NaN or inf
+pixel, no GL error (the ``renderer`` and ``hr`` fixtures check ctx.error before and after),
+bounded output, and a continuous response to a 0.1 deg camera step. Covered here: 0, 1 and 64
+lights and lights below the horizon in every mode, extreme cameras (grazing, inside the car,
+1e6 m, fov 1 and 170 deg) in every mode, the sphere map's singular direction, hard paints
+(L* 400 at the specular, out-of-gamut Lab, a three-angle measurement, duplicated and conflicting
+samples) through the GPU, the mirror direction (alpha 0 and 1e-7), grazing theta in [89, 90] deg,
+zero and NaN normals (unrepaired, and from a file), 1-pixel and over-cap viewports, exposure
+extremes."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from pydantic import ValidationError
-from scipy import ndimage
 
 from server.paint import colorimetry
 from server.paint.catalog import load_builtin_paints
-from server.render.gbuffer import render_gbuffer
+from server.render import hardcases as H
+from server.render.mesh import builtin_mesh, make_mesh
 from server.render.renderer import Renderer
 from server.scene import MAX_FRAME_SIDE_PX, Light, SceneState, Viewport
-from tests.paint import synthetic as S
 
-#: 16:9, as the renderer keeps the 16:9 horizontal fov in narrower viewports
-SMALL = Viewport(width_px=128, height_px=72)
-#: ΔE00 a 0.1 deg camera step may move a pixel by (issue 6): a clearly visible but not jarring
-#: step, far below the jump a NaN, a clamped singularity or a wrong branch gives.
-CONTINUITY_DE = 5.0
-STEP_DEG = 0.1
-#: Pixels left out around silhouettes and material edges (a 0.1 deg step moves them < 1 px).
-EDGE_BAND_PX = 2
-#: A depth jump of more than this fraction of the distance between neighbours is a silhouette
-#: inside the coverage (a mirror in front of the door); the smooth body changes by far less a pixel.
-DEPTH_JUMP = 0.02
-#: Bound on any scene-linear pixel: the brightest source (softbox, L* 400 at the specular x the
-#: key light) stays far below it; a blown-up singularity does not.
-LINEAR_MAX = 1e3
-
-
-def _hard_paints() -> dict:
-    duplicated = S.multi_angle_block(S.lab_red_solid, S.MA_T12_45)
-    duplicated["samples"] += [dict(duplicated["samples"][2]),
-                              dict(duplicated["samples"][3], L=duplicated["samples"][3]["L"] + 6.0, aspecular=45.02)]
-    far = S.multi_angle_block(lambda th, td: np.stack([60 + 0 * th, -110 + 0.5 * th, 90 + 0 * th], axis=-1), S.MA_T12_45)
-    return {
-        **S.synthetic_paints(),  # syn-red-astm3: three angles; syn-gloss-gonio: L* 400 at the specular
-        "syn-duplicated": S.make_paint("syn-duplicated", "solid", {"multi_angle": [duplicated]}),
-        "syn-out-of-gamut": S.make_paint("syn-out-of-gamut", "solid", {"multi_angle": [far]}),
-    }
-
-
-HARD = _hard_paints()
+SMALL = H.SMALL  # 16:9
+NARROW = Viewport(width_px=96, height_px=72)  # 4:3: narrower than the framed 16:9, the fov widens
+MODES = [("single", "explicit"), ("single", "vertex"), ("single", "spheremap"), ("multi", "explicit")]
 
 
 @pytest.fixture(scope="module")
 def hard_renderer(gl_context_session, tmp_path_factory):
+    """A renderer that knows the hard paints as well as the catalog."""
     from server.paint.bake import bake_paint
 
-    catalog = load_builtin_paints()
     cache = tmp_path_factory.mktemp("hard-bake")
-    renderer = Renderer(gl_context_session, paints=lambda pid: HARD[pid] if pid in HARD else catalog[pid],
+    renderer = Renderer(gl_context_session, paints=H.paint_lookup(load_builtin_paints()),
                         textures=lambda paint: bake_paint(paint, cache_dir=cache))
     yield renderer
     renderer.release()
@@ -73,106 +45,84 @@ def hr(hard_renderer, gl_ctx):
 
 
 def _finite_bounded(linear: np.ndarray) -> None:
-    assert np.isfinite(linear).all(), "a linear pixel is NaN or inf"
-    assert linear.min() >= 0.0, "a linear pixel is negative"
-    assert linear[..., :3].max() < LINEAR_MAX, f"a linear pixel is {linear[..., :3].max():.3g}"
+    try:
+        H.check_finite_bounded(linear)
+    except ValueError as error:
+        pytest.fail(str(error))
 
 
-def _stepped(state: SceneState, step_deg: float) -> SceneState:
-    camera = state.camera.model_copy(update={"azimuth_deg": state.camera.azimuth_deg + step_deg})
-    return state.model_copy(update={"camera": camera})
+def _finite_frames(renderer, state: SceneState) -> tuple[np.ndarray, np.ndarray]:
+    linear = renderer.render_linear(state)
+    frame = renderer.render(state, quality="interactive")
+    _finite_bounded(linear)
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    return linear, frame
 
 
-def _edges(renderer, state: SceneState, size) -> tuple[np.ndarray, np.ndarray]:
-    """(edge pixels, painted pixels) from the renderer's G-buffer of ``state``."""
-    g = render_gbuffer(renderer, state, size=size)
-    distance = np.where(g.coverage, np.linalg.norm(g.position - g.eye, axis=-1), 0.0)
-    edges = np.zeros(g.coverage.shape, bool)
-    for axis in (0, 1):
-        for field in (g.coverage, g.mask):
-            edges |= np.diff(field.astype(np.int8), axis=axis, prepend=field.take([0], axis=axis)) != 0
-        jump = np.abs(np.diff(distance, axis=axis, prepend=distance.take([0], axis=axis)))
-        edges |= g.coverage & (jump > DEPTH_JUMP * np.maximum(distance, 1e-6))
-    return edges, g.mask
+# -- continuity under a 0.1 deg camera step --------------------------------------------------------
 
-
-def continuity(renderer, state: SceneState, step_deg: float = STEP_DEG, local_mean: bool = False
-               ) -> tuple[float, int, np.ndarray]:
-    """(max ΔE00, painted pixels compared, ΔE map) between ``state`` and ``state`` orbited by
-    ``step_deg``, over the pixels away from silhouettes and material edges of either frame.
-
-    ``local_mean``: compare 3 x 3 local means of the linear frames (as issue 3 compares flake
-    sparkle): a feature smaller than a pixel (a flake's glint, the L* 400 peak of a 1.5 deg
-    lobe) is point-sampled, so a tiny step can switch one pixel whole; that is aliasing, not a
-    numerical fault, and the local mean keeps it from hiding a real discontinuity elsewhere."""
-    size = (state.viewport.width_px, state.viewport.height_px)
-    moved = _stepped(state, step_deg)
-    a, b = renderer.render_linear(state, size=size), renderer.render_linear(moved, size=size)
-    _finite_bounded(a)
-    _finite_bounded(b)
-    (edges_a, painted), (edges_b, _) = _edges(renderer, state, size), _edges(renderer, moved, size)
-    band = ndimage.binary_dilation(edges_a | edges_b, iterations=EDGE_BAND_PX + (1 if local_mean else 0))
-    if local_mean:
-        a, b = (ndimage.uniform_filter(x[..., :3], size=(3, 3, 1)) for x in (a, b))
-    keep = ~band
-    dE = colorimetry.delta_E_2000(colorimetry.display_to_lab(colorimetry.display_encode(a[..., :3])),
-                                  colorimetry.display_to_lab(colorimetry.display_encode(b[..., :3])))
-    return (float(dE[keep].max()) if keep.any() else 0.0), int((keep & painted).sum()), np.where(keep, dE, 0.0)
-
-
-#: Cases whose frames hold features smaller than a pixel (flake glints resolved at close range
-#: or fov 1 deg; a mirror coat with L* 400 in a 1.5 deg lobe; 64 narrow highlights): their
-#: per-pixel step is aliasing, so they are held to the bound on 3 x 3 local means.
-SUBPIXEL = {"L* 400 specular", "inside the car", "fov 1 deg", "64 lights"}
-CAR = {"distance_m": 6.5, "target_m": (0.0, 0.6, 0.0), "azimuth_deg": 35.0, "elevation_deg": 12.0}
-PANEL = {"distance_m": 2.0, "target_m": (0.0, 0.6, 0.0), "elevation_deg": 0.0}
-#: name -> (paint, mesh, camera, extra state): the continuity cases of issue 6 item 4
-CASES = {
-    "car default": ("silver-metallic", "car", CAR, {}),
-    "car spheremap": ("blue-metallic", "car", CAR, {"light_mode": "spheremap"}),
-    "car vertex": ("merl-colour-shift", "car", CAR, {"light_mode": "vertex"}),
-    "car multi-pass": ("white-pearl", "car", CAR, {"passes": "multi"}),
-    # fov 1 deg zooms onto the panel's foreshortened face, so the grazing pixels fill the frame
-    "grazing 89 deg": ("silver-metallic", "panel", {**PANEL, "azimuth_deg": 89.0, "fov_deg": 1.0}, {}),
-    "grazing 89.8 deg": ("silver-metallic", "panel", {**PANEL, "distance_m": 0.5, "azimuth_deg": 89.8, "fov_deg": 1.0}, {}),
-    "L* 400 specular": ("syn-gloss-gonio", "sphere", {"distance_m": 2.4, "target_m": (0, 0.5, 0)}, {}),
-    "out-of-gamut Lab": ("syn-out-of-gamut", "sphere", {"distance_m": 2.4, "target_m": (0, 0.5, 0)}, {}),
-    "three-angle": ("syn-red-astm3", "car", CAR, {}),
-    "duplicated + conflicting": ("syn-duplicated", "car", CAR, {}),
-    "inside the car": ("silver-metallic", "car", {"distance_m": 0.4, "azimuth_deg": 10.0, "elevation_deg": 5.0,
-                                                  "target_m": (0, 0.8, 0)}, {}),
-    "fov 1 deg": ("blue-metallic", "car", {**CAR, "fov_deg": 1.0}, {}),
-    "fov 170 deg": ("blue-metallic", "car", {**CAR, "fov_deg": 170.0}, {}),
-    "1e6 m": ("blue-metallic", "car", {**CAR, "distance_m": 1e6}, {}),
-    "64 lights": ("candy-red", "car", CAR, {"lights": [Light(azimuth_deg=(137.5 * i) % 360 - 180, elevation_deg=5 + 80 * (i + .5) / 64,
-                                                                irradiance=2 / 64) for i in range(64)]}),
-    "lights below the horizon": ("red-solid", "car", CAR, {"lights": [Light(azimuth_deg=30.0, elevation_deg=-20.0)]}),
-}
-
-
-def case_state(name: str, viewport: Viewport = SMALL) -> SceneState:
-    paint, mesh, camera, extra = CASES[name]
-    return SceneState(paints=[paint], mesh=mesh, camera=camera, viewport=viewport, **extra)
-
-
-#: Cases where the paint is (nearly) out of sight: the car at 1e6 m is below a pixel, at fov
-#: 170 deg a few pixels; they check finiteness and the background, not the paint.
-NO_PAINT_IN_VIEW = {"1e6 m", "fov 170 deg"}
-#: Cases that break the bound today (measured; see docs/results/hardcases.md): strict, so the
-#: marker must go once the cause is fixed.
-OPEN = {
-    "inside the car": "0.1 deg step moves a pixel by ΔE00 ~18-25 (3x3 means) at 0.4 m inside the body; cause not found yet",
-    "64 lights": "0.1 deg step moves a pixel by ΔE00 ~6-8 with 64 narrow coat-lobe highlights; cause not found yet",
-}
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=OPEN[n])) if n in OPEN else n
-                                  for n in CASES])
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=H.OPEN[n])) if n in H.OPEN else n
+                                  for n in H.CASES])
 def test_continuous_under_a_small_camera_step(hr, name):
-    worst, pixels, _ = continuity(hr, case_state(name), local_mean=name in SUBPIXEL)
-    if name not in NO_PAINT_IN_VIEW:
+    worst, pixels, _ = H.continuity(hr, H.case_state(name), local_mean=name in H.SUBPIXEL)
+    if name not in H.NO_PAINT_IN_VIEW:
         assert pixels > 100, f"{name}: only {pixels} painted pixels away from edges; the case tests nothing"
-    assert worst <= CONTINUITY_DE, f"{name}: a {STEP_DEG} deg step moves a pixel by ΔE00 {worst:.2f} ({pixels} px compared)"
+    assert worst <= H.CONTINUITY_DE, f"{name}: a {H.STEP_DEG} deg step moves a pixel by ΔE00 {worst:.2f} ({pixels} px compared)"
+
+
+def test_edges_find_the_silhouette_and_leave_the_smooth_body():
+    """The edge finder marks where coverage, paint or depth jump, and nothing on a smooth surface."""
+    from server.render.gbuffer import RenderedGBuffer
+
+    size = 16
+    yy, xx = np.mgrid[0:size, 0:size].astype(float)
+    coverage = xx < 12  # background from column 12
+    position = np.stack([xx * 0.01, yy * 0.01, np.where(yy < 8, 0.0, -0.5)], axis=-1)  # rows 8.. lie 0.5 m behind
+    normal = np.broadcast_to([0.0, 0.0, 1.0], (size, size, 3))
+    painted = np.where(xx < 4, 0.0, 1.0)  # unpainted trim in columns 0..3
+    g = RenderedGBuffer(position=position, normal=normal, painted=painted, coverage=coverage,
+                        eye=np.array([0.0, 0.0, 5.0]), paint_index=np.zeros((size, size), int))
+    edges = H.image_edges(g)
+    assert edges[:, 12].all() and edges[:, 4].all() and edges[8, :12].all()
+    inside = np.ones_like(edges)
+    inside[:, [4, 12]] = False
+    inside[8] = False
+    assert not edges[inside].any()
+
+
+# -- lights ----------------------------------------------------------------------------------------
+
+def _lights(n: int) -> list[Light]:
+    # a golden-angle spiral of n lights over the upper hemisphere, E summing to about 2
+    return [Light(azimuth_deg=(137.5 * i) % 360.0 - 180.0, elevation_deg=5.0 + 80.0 * (i + 0.5) / max(n, 1),
+                  irradiance=2.0 / max(n, 1), cct_K=3000.0 + 100.0 * i) for i in range(n)]
+
+
+@pytest.mark.parametrize("passes,light_mode", MODES)
+@pytest.mark.parametrize("n_lights", [0, 1, 64])
+def test_light_counts(renderer, passes, light_mode, n_lights):
+    state = SceneState(paints=["blue-metallic"], mesh="sphere", viewport=NARROW, passes=passes, light_mode=light_mode,
+                       lights=_lights(n_lights), lod="full", camera={"distance_m": 2.5, "target_m": (0, 0.5, 0)})
+    linear, _ = _finite_frames(renderer, state)
+    drawn = linear[..., 3] > 0.5
+    if n_lights == 0:
+        # no lights: only the coat's reflection of the environment remains; still not black
+        assert linear[drawn, :3].mean() > 0.0
+
+
+@pytest.mark.parametrize("passes,light_mode", MODES)
+def test_lights_below_horizon_light_nothing(renderer, passes, light_mode):
+    below = [Light(azimuth_deg=180.0, elevation_deg=-89.0), Light(azimuth_deg=120.0, elevation_deg=-30.0)]
+    state = SceneState(paints=["red-solid"], mesh="panel", viewport=NARROW, passes=passes, light_mode=light_mode, lights=below,
+                       environment="night", camera={"distance_m": 2.0, "target_m": (0, 0.6, 0), "azimuth_deg": 0.0, "elevation_deg": 0.0})
+    no_lights = state.model_copy(update={"lights": []})
+    a, _ = _finite_frames(renderer, state)
+    b, _ = _finite_frames(renderer, no_lights)
+    # the panel faces +Z, both lights are behind it: the frame equals the unlit one. The sphere
+    # map's normal is the one that reflects the view axis, tilted from the true one by up to half
+    # the half-fov, so a light just below the horizon may graze it there (bounded, not zero).
+    tolerance = 0.05 if light_mode == "spheremap" else 1e-3
+    assert np.abs(a[..., :3] - b[..., :3]).max() < tolerance
 
 
 def test_mirror_direction_alpha_0_and_1e7(hr):
@@ -192,16 +142,68 @@ def test_mirror_direction_alpha_0_and_1e7(hr):
     assert stats.max < 0.5, f"alpha 0 against 1e-7: ΔE00 max {stats.max:.3f}"
 
 
+# -- cameras ---------------------------------------------------------------------------------------
+
 @pytest.mark.parametrize("azimuth", [89.0, 89.5, 89.9, 89.99, 90.0])
 def test_grazing_theta_89_to_90(hr, azimuth):
-    state = SceneState(paints=["silver-metallic"], mesh="panel", viewport=SMALL, camera={**PANEL, "azimuth_deg": azimuth})
+    state = SceneState(paints=["silver-metallic"], mesh="panel", viewport=SMALL, camera={**H.PANEL, "azimuth_deg": azimuth})
     _finite_bounded(hr.render_linear(state))
+
+
+@pytest.mark.parametrize("passes,light_mode", MODES)
+@pytest.mark.parametrize("camera", [
+    {"distance_m": 2.0, "azimuth_deg": 89.95, "elevation_deg": 0.0, "target_m": (0, 0.6, 0)},   # panel edge-on: grazing
+    {"distance_m": 0.4, "azimuth_deg": 10.0, "elevation_deg": 5.0, "target_m": (0, 0.8, 0)},   # inside the car
+    {"distance_m": 1e6, "azimuth_deg": 30.0, "elevation_deg": 10.0},                           # far away
+    {"distance_m": 6.0, "fov_deg": 170.0},
+    {"distance_m": 6.0, "fov_deg": 1.0},
+], ids=["grazing", "inside", "far", "fov170", "fov1"])
+def test_extreme_cameras_every_mode(renderer, passes, light_mode, camera):
+    mesh = "panel" if camera.get("azimuth_deg") == 89.95 else "car"
+    state = SceneState(paints=["silver-metallic"], mesh=mesh, viewport=NARROW, passes=passes, light_mode=light_mode,
+                       camera=camera, lod="full")
+    _finite_frames(renderer, state)
+
+
+def test_sphere_map_singular_direction(gl_ctx):
+    """The sphere's rim reflects V straight away from the viewer (R_eye = (0, 0, -1)), the sphere
+    map's singular direction: environment as sphere map and spheremap lights stay finite."""
+    renderer = Renderer(gl_ctx, environment_kind="sphere")
+    try:
+        for light_mode in ("spheremap", "explicit"):
+            state = SceneState(paints=["candy-red"], mesh="sphere", viewport=Viewport(width_px=160, height_px=160),
+                               light_mode=light_mode, camera={"distance_m": 1.6, "target_m": (0, 0.5, 0)})
+            linear, _ = _finite_frames(renderer, state)
+            assert (linear[..., 3] > 0.5).sum() > 1000
+    finally:
+        renderer.release()
+
+
+# -- normals ---------------------------------------------------------------------------------------
+
+def test_degenerate_and_nan_normals_shade_finite_unrepaired(gl_ctx):
+    """Zero-length and NaN normals handed to the GPU as they are (no repair): every mode shades
+    them finite (the shader's fallback)."""
+    sphere = builtin_mesh("sphere")
+    normals = np.array(sphere.normals, dtype=np.float32)
+    normals[::7] = 0.0
+    normals[3::11] = np.nan
+    broken = make_mesh("broken", sphere.positions, normals, sphere.indices)
+    renderer = Renderer(gl_ctx, meshes={"broken": broken})
+    try:
+        for passes, light_mode in MODES:
+            state = SceneState(paints=["blue-metallic"], mesh="broken", viewport=NARROW, passes=passes, light_mode=light_mode,
+                               camera={"distance_m": 2.5, "target_m": (0, 0.5, 0)}, lod="full")
+            linear, _ = _finite_frames(renderer, state)
+            assert (linear[..., 3] > 0.5).sum() > 500
+    finally:
+        renderer.release()
 
 
 def test_nan_and_zero_normals_from_a_file(hr, tmp_path):
     """An OBJ whose normals are zero-length or NaN (as some exporters write) loads, is repaired
     and renders finite with the paint on it."""
-    from server.render.mesh import builtin_mesh, resolve_mesh
+    from server.render.mesh import resolve_mesh
 
     sphere = builtin_mesh("sphere")
     positions, normals, faces = np.asarray(sphere.positions), np.array(sphere.normals), np.asarray(sphere.indices).reshape(-1, 3)
@@ -226,12 +228,15 @@ def test_nan_and_zero_normals_from_a_file(hr, tmp_path):
     assert (linear[..., 3] > 0.5).sum() > 300, "the repaired mesh is drawn"
 
 
+# -- viewports and exposure ------------------------------------------------------------------------
+
 @pytest.mark.parametrize("passes,light_mode", [("single", "explicit"), ("single", "spheremap"), ("multi", "explicit")])
 def test_one_pixel_frame_every_mode(hr, passes, light_mode):
     state = SceneState(paints=["blue-metallic"], viewport=Viewport(width_px=1, height_px=1), passes=passes,
                        light_mode=light_mode)
     _finite_bounded(hr.render_linear(state, size=(1, 1)))
-    assert hr.render(state, quality="still").shape == (1, 1, 3)
+    for quality in ("interactive", "still"):  # the interactive tier's half scale must not reach 0 px
+        assert hr.render(state, quality=quality).shape == (1, 1, 3)
 
 
 @pytest.mark.parametrize("paints", [2, 3, 4])
@@ -257,3 +262,10 @@ def test_over_cap_viewports_are_refused_naming_the_field(hr):
             hr.render_at(SceneState(), size)
         with pytest.raises(ValueError, match="size"):
             hr.render_linear(SceneState(), size)
+
+
+def test_exposure_extremes(renderer):
+    for ev in (-10.0, 10.0):
+        state = SceneState(paints=["white-pearl"], viewport=NARROW, exposure_ev=ev)
+        frame = renderer.render(state, quality="interactive")
+        assert frame.shape == (36, 48, 3)

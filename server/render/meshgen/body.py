@@ -26,6 +26,10 @@ SEGMENT_NAMES = (
 SEGMENT_SAMPLES = (6, 5, 6, 4, 7, 7, 6, 5, 10, 8, 6, 10)
 #: Side glass leans in by this angle from vertical (tumblehome; 20-30 deg on sedans).
 TUMBLEHOME_DEG = 24.0
+#: Greenhouse heights (top above belt, metres) over which the belt ledge and roof rail fade in:
+#: none below 9 cm (hood, trunk: the cowl is at 8 cm), whole from 22 cm, where the side glass
+#: starts (profiles.SIDE_GLASS_MIN_HEIGHT_M), so every glass quad keeps its ledge and rail.
+LEDGE_FADE_H_M = (0.09, 0.22)
 
 
 @dataclass
@@ -61,6 +65,20 @@ def _control_points(z: float) -> np.ndarray:
     glass_height = max(h - 0.09, 0.0)
     rail_x = ledge_x - np.tan(np.radians(TUMBLEHOME_DEG)) * glass_height
     crown = min(0.35 * h, 0.04)
+    belt_point = np.array((0.975 * W, belt))
+    ledge = np.array((ledge_x, belt + min(0.3 * h, 0.02)))  # glass base
+    rail = np.array((rail_x, top - min(0.5 * h, 0.07)))  # top of the side glass
+    edge = np.array((rail_x - 0.06 - 0.1 * h, top - 0.2 * crown))
+    # No glass, no ledge: over the hood and trunk the greenhouse is 5-8 cm high, and the ledge
+    # and rail points would fold the section into a 1-2 cm step (3 cm in, 1 cm straight up, in
+    # again) whose two bends turn the normal 20-30 deg between neighbouring ring samples, a
+    # crease of a few millimetres' radius along the whole fender: narrower than a pixel from a
+    # few metres, so the coat's highlight on it aliased into a dashed line. There the two points
+    # slide onto the chord from the belt to the roof edge (one rounded hood edge); they are
+    # whole where the greenhouse is tall enough for glass, so the glass edges do not move.
+    w = float(pf.smoothstep(LEDGE_FADE_H_M[0], LEDGE_FADE_H_M[1], h))
+    ledge = w * ledge + (1.0 - w) * (belt_point + (edge - belt_point) / 3.0)
+    rail = w * rail + (1.0 - w) * (belt_point + 2.0 * (edge - belt_point) / 3.0)
     return np.array([
         (0.00, yb),                      # underbody centre
         (0.55 * W, yb),                  # floor to the wheel-well inner wall
@@ -69,10 +87,10 @@ def _control_points(z: float) -> np.ndarray:
         (0.985 * W, lip),                # arch lip / sill
         (0.995 * W, lower),              # lower door
         (1.000 * W, shoulder),           # shoulder line: the widest point
-        (0.975 * W, belt),               # belt line
-        (ledge_x, belt + min(0.3 * h, 0.02)),  # glass base (belt ledge)
-        (rail_x, top - min(0.5 * h, 0.07)),    # roof rail (top of the side glass)
-        (rail_x - 0.06 - 0.1 * h, top - 0.2 * crown),  # roof edge
+        belt_point,                      # belt line
+        ledge,                           # glass base (belt ledge)
+        rail,                            # roof rail (top of the side glass)
+        edge,                            # roof edge
         (0.45 * rail_x, top - 0.02 * crown),
         (0.00, top + 0.0 * crown),       # roof / hood / trunk centre
     ])

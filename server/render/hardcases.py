@@ -1,0 +1,233 @@
+"""The numerical hard cases of issue 6 item 4 and the continuity measurement that holds them.
+
+Each case is a scene the renderer must survive: no NaN or inf, bounded output, and a continuous
+response: a :data:`STEP_DEG` orbit step moves no pixel by more than ΔE00 :data:`CONTINUITY_DE`
+away from true edges of the image (checked by finite differences, :func:`continuity`).
+``python -m server bench hardcases`` measures every case; tests/render/test_hardcases.py holds
+them to the bound.
+
+Edges left out (found from the renderer's G-buffer of both frames, :func:`image_edges`): a 0.1
+deg step moves an edge of the image by less than a pixel, so a pixel on one may switch whole.
+They are the coverage boundary (silhouettes against the background), the painted / unpainted
+boundary (a material edge moves like a silhouette) and depth discontinuities (one part in front
+of another).
+
+:data:`OPEN` names the cases that break the bound today, with the measured cause.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from scipy import ndimage
+
+from server.paint import colorimetry
+from server.paint.geometry import angles_from_vectors, instrument_vectors
+from server.paint.schema import PaintFile, parse_paint
+from server.scene import Light, SceneState, Viewport
+
+#: 16:9, as the renderer keeps the 16:9 horizontal fov in narrower viewports
+SMALL = Viewport(width_px=128, height_px=72)
+#: ΔE00 a 0.1 deg camera step may move a pixel by (issue 6): a clearly visible but not jarring
+#: step, far below the jump a NaN, a clamped singularity or a wrong branch gives.
+CONTINUITY_DE = 5.0
+STEP_DEG = 0.1
+#: Pixels left out around silhouettes and material edges (a 0.1 deg step moves them < 1 px).
+EDGE_BAND_PX = 2
+#: A depth jump of more than this fraction of the distance between neighbours is a silhouette
+#: inside the coverage (a mirror in front of the door); the smooth body changes by far less a pixel.
+DEPTH_JUMP = 0.02
+#: Bound on any scene-linear pixel: the brightest source (softbox, L* 400 at the specular x the
+#: key light) stays far below it; a blown-up singularity does not.
+LINEAR_MAX = 1e3
+
+
+# Hard paints: analytic truths sampled at real instrument geometries, as tests/paint/synthetic.py
+# makes them for the colour-table tests (same functions, same geometries).
+MA_T12_45 = [(45, a, 0) for a in (-15, 15, 25, 45, 75, 110)]
+ASTM_MINIMUM = [(45, a, 0) for a in (15, 45, 110)]
+
+
+def _lab_red_solid(theta_h, theta_d):
+    L = 38.0 + 10.0 * np.exp(-theta_h / 6.0) - 0.03 * theta_d
+    return np.stack([L, 55.0 - 0.05 * theta_h, 32.0 + 0 * L], axis=-1)
+
+
+def _lab_specular(theta_h, theta_d):
+    """A glossy metallic measured through the specular: L* 400 at theta_h = 0, in a 1.5 deg lobe."""
+    L = 30.0 + 370.0 * np.exp(-((theta_h / 1.5) ** 2)) + 90.0 * np.exp(-theta_h / 8.0)
+    return np.stack([np.minimum(L, 400.0), 2.0 + 0 * L, -8.0 + 0.1 * theta_h], axis=-1)
+
+
+def _lab_far_out_of_gamut(theta_h, theta_d):
+    """L* 60, a* -110, b* 90: a green far outside sRGB."""
+    return np.stack([60 + 0 * theta_h, -110 + 0.5 * theta_h, 90 + 0 * theta_h], axis=-1)
+
+
+def _sample_at(truth, geometries):
+    g = np.asarray(geometries, dtype=float)
+    ang = angles_from_vectors(*instrument_vectors(g[:, 0], g[:, 1], g[:, 2]))
+    return truth(ang.theta_h, ang.theta_d)
+
+
+def _multi_angle_block(truth, geometries, instrument="MA-T12") -> dict:
+    samples = [{"incidence": i, "aspecular": a, "azimuth": z,
+                "L": round(float(c[0]), 3), "a": round(float(c[1]), 3), "b": round(float(c[2]), 3)}
+               for (i, a, z), c in zip(geometries, _sample_at(truth, geometries))]
+    return {"instrument": instrument, "samples": samples}
+
+
+def _goniometric_block(truth, incidences=(10, 30, 50, 70)) -> dict:
+    rows = []
+    for i in incidences:  # 10 deg steps, 1 deg near the specular, as the paper's goniometer
+        for r in sorted(set(range(-70, 71, 10)) | set(range(i - 6, i + 7, 1)) | {i - 15, i - 25}):
+            if -90 < r < 90:
+                rows.append((i, r))
+    Lab = _sample_at(truth, np.array([(i, i - r, 0.0) for i, r in rows]))
+    return {"samples": [{"incidence": i, "reception": r, "L": float(c[0]), "a": float(c[1]), "b": float(c[2])}
+                        for (i, r), c in zip(rows, Lab)]}
+
+
+def _paint(pid: str, kind: str, measurement: dict) -> PaintFile:
+    data = {"id": pid, "name": pid.replace("-", " "), "kind": kind, "measurement": measurement,
+            "source": {"kind": "layered-model", "citation": "analytic hard-case truth (server/render/hardcases.py)"}}
+    if kind in ("metallic", "pearl"):
+        data["flakes"] = {"size_um": 15.0, "coverage": 0.3, "sparkle": 1.0}
+    return parse_paint(data)
+
+
+def hard_paints() -> dict[str, PaintFile]:
+    """The hard measurement sets: L* 400 at the specular, a colour far out of gamut, a three-angle
+    measurement, duplicated and conflicting samples."""
+    duplicated = _multi_angle_block(_lab_red_solid, MA_T12_45)
+    # one sample repeated exactly, one 0.02 deg from another with L* 6 higher (a conflict)
+    duplicated["samples"] += [dict(duplicated["samples"][2]),
+                              dict(duplicated["samples"][3], L=duplicated["samples"][3]["L"] + 6.0, aspecular=45.02)]
+    return {
+        "syn-gloss-gonio": _paint("syn-gloss-gonio", "metallic", {"goniometric": _goniometric_block(_lab_specular)}),
+        "syn-red-astm3": _paint("syn-red-astm3", "solid", {"multi_angle": [_multi_angle_block(_lab_red_solid, ASTM_MINIMUM, "MA68")]}),
+        "syn-duplicated": _paint("syn-duplicated", "solid", {"multi_angle": [duplicated]}),
+        "syn-out-of-gamut": _paint("syn-out-of-gamut", "solid", {"multi_angle": [_multi_angle_block(_lab_far_out_of_gamut, MA_T12_45)]}),
+    }
+
+
+HARD = hard_paints()
+
+
+def paint_lookup(catalog: dict) -> Callable[[str], PaintFile]:
+    """A renderer ``paints=`` lookup: the hard paints, then ``catalog``."""
+    return lambda pid: HARD[pid] if pid in HARD else catalog[pid]
+
+
+#: Cases whose frames hold features smaller than a pixel (flake glints resolved at close range
+#: or fov 1 deg; a mirror coat with L* 400 in a 1.5 deg lobe; 64 narrow highlights): their
+#: per-pixel step is aliasing, so they are held to the bound on 3 x 3 local means.
+SUBPIXEL = {"L* 400 specular", "inside the car", "fov 1 deg", "64 lights"}
+CAR = {"distance_m": 6.5, "target_m": (0.0, 0.6, 0.0), "azimuth_deg": 35.0, "elevation_deg": 12.0}
+PANEL = {"distance_m": 2.0, "target_m": (0.0, 0.6, 0.0), "elevation_deg": 0.0}
+SPHERE = {"distance_m": 2.4, "target_m": (0, 0.5, 0)}
+#: 64 lights on a golden-angle spiral over the upper hemisphere, E summing to 2
+LIGHTS_64 = [Light(azimuth_deg=(137.5 * i) % 360 - 180, elevation_deg=5 + 80 * (i + .5) / 64, irradiance=2 / 64) for i in range(64)]
+#: name -> (paint, mesh, camera, extra state): the continuity cases of issue 6 item 4
+CASES = {
+    "car default": ("silver-metallic", "car", CAR, {}),
+    "car spheremap": ("blue-metallic", "car", CAR, {"light_mode": "spheremap"}),
+    "car vertex": ("merl-colour-shift", "car", CAR, {"light_mode": "vertex"}),
+    "car multi-pass": ("white-pearl", "car", CAR, {"passes": "multi"}),
+    # fov 1 deg zooms onto the panel's foreshortened face, so the grazing pixels fill the frame
+    "grazing 89 deg": ("silver-metallic", "panel", {**PANEL, "azimuth_deg": 89.0, "fov_deg": 1.0}, {}),
+    "grazing 89.8 deg": ("silver-metallic", "panel", {**PANEL, "distance_m": 0.5, "azimuth_deg": 89.8, "fov_deg": 1.0}, {}),
+    "L* 400 specular": ("syn-gloss-gonio", "sphere", SPHERE, {}),
+    "out-of-gamut Lab": ("syn-out-of-gamut", "sphere", SPHERE, {}),
+    "three-angle": ("syn-red-astm3", "car", CAR, {}),
+    "duplicated + conflicting": ("syn-duplicated", "car", CAR, {}),
+    "inside the car": ("silver-metallic", "car", {"distance_m": 0.4, "azimuth_deg": 10.0, "elevation_deg": 5.0,
+                                                  "target_m": (0, 0.8, 0)}, {}),
+    "fov 1 deg": ("blue-metallic", "car", {**CAR, "fov_deg": 1.0}, {}),
+    "fov 170 deg": ("blue-metallic", "car", {**CAR, "fov_deg": 170.0}, {}),
+    "1e6 m": ("blue-metallic", "car", {**CAR, "distance_m": 1e6}, {}),
+    "64 lights": ("candy-red", "car", CAR, {"lights": LIGHTS_64}),
+    "lights below the horizon": ("red-solid", "car", CAR, {"lights": [Light(azimuth_deg=30.0, elevation_deg=-20.0)]}),
+}
+#: Cases where the paint is (nearly) out of sight: the car at 1e6 m is below a pixel, at fov
+#: 170 deg a few pixels; they check finiteness and the background, not the paint.
+NO_PAINT_IN_VIEW = {"1e6 m", "fov 170 deg"}
+#: Cases that break the bound today, with the cause found by measuring (docs/results/hardcases.md).
+OPEN = {
+    "inside the car": (
+        "shading aliasing, not a numerical fault: from inside, the worst pixels (3x3 means up to ΔE00 ~25) lie on the "
+        "wheel-well walls, well ceilings and arch lips (ring samples 9-12 and 17-21 of the body section), where a pixel "
+        "spans 1.5 cm and the normal turns 10-60 deg from one pixel to the next; the reflected ray turns twice that, more "
+        "than the 12-14 deg of a showroom softbox strip, so the point-sampled coat reflection switches a pixel between "
+        "~0.02 and ~1.3 (scene-linear) on the dark inner walls. Frames are finite, depth is continuous (no z-fighting; "
+        "near plane 1 cm). Needs specular antialiasing (the environment filtered over the pixel's footprint of R)"),
+}
+
+
+def case_state(name: str, viewport: Viewport = SMALL) -> SceneState:
+    paint, mesh, camera, extra = CASES[name]
+    return SceneState(paints=[paint], mesh=mesh, camera=camera, viewport=viewport, **extra)
+
+
+def check_finite_bounded(linear: np.ndarray) -> None:
+    """Raise ValueError unless every scene-linear pixel is finite, >= 0 and < :data:`LINEAR_MAX`."""
+    if not np.isfinite(linear).all():
+        raise ValueError("a linear pixel is NaN or inf")
+    if linear.min() < 0.0:
+        raise ValueError(f"a linear pixel is negative ({linear.min():.3g})")
+    if linear[..., :3].max() >= LINEAR_MAX:
+        raise ValueError(f"a linear pixel is {linear[..., :3].max():.3g}, over {LINEAR_MAX:g}")
+
+
+def stepped(state: SceneState, step_deg: float = STEP_DEG) -> SceneState:
+    """``state`` orbited by ``step_deg`` in azimuth."""
+    camera = state.camera.model_copy(update={"azimuth_deg": state.camera.azimuth_deg + step_deg})
+    return state.model_copy(update={"camera": camera})
+
+
+def _neighbour_change(field: np.ndarray, axis: int, change) -> np.ndarray:
+    """``change(field, field shifted by one pixel along axis)``, False on the first row/column."""
+    previous = np.concatenate([field.take([0], axis=axis), field.take(range(field.shape[axis] - 1), axis=axis)], axis=axis)
+    return change(field, previous)
+
+
+def image_edges(gbuffer) -> np.ndarray:
+    """(H, W) bool: pixels on an edge of the image of ``gbuffer`` (a :class:`RenderedGBuffer`):
+    the coverage and paint-mask boundaries and depth jumps over :data:`DEPTH_JUMP` of the distance."""
+    g = gbuffer
+    distance = np.where(g.coverage, np.linalg.norm(g.position - g.eye, axis=-1), 0.0)
+    edges = np.zeros(g.coverage.shape, bool)
+    for axis in (0, 1):
+        for field in (g.coverage, g.mask):
+            edges |= _neighbour_change(field, axis, lambda a, b: a != b)
+        jump = _neighbour_change(distance, axis, lambda a, b: np.abs(a - b))
+        edges |= g.coverage & (jump > DEPTH_JUMP * np.maximum(distance, 1e-6))
+    return edges
+
+
+def continuity(renderer, state: SceneState, step_deg: float = STEP_DEG, local_mean: bool = False
+               ) -> tuple[float, int, np.ndarray]:
+    """(max ΔE00, painted pixels compared, ΔE00 map) between ``state`` and ``state`` orbited by
+    ``step_deg``, over the pixels away from the :func:`image_edges` of either frame. Raises
+    ValueError if either frame is not finite and bounded (:func:`check_finite_bounded`).
+
+    ``local_mean``: compare 3 x 3 local means of the linear frames (as issue 3 compares flake
+    sparkle): a feature smaller than a pixel (a flake's glint, the L* 400 peak of a 1.5 deg
+    lobe) is point-sampled, so a tiny step can switch one pixel whole; that is aliasing, not a
+    numerical fault, and the local mean keeps it from hiding a real discontinuity elsewhere."""
+    from .gbuffer import render_gbuffer
+
+    size = (state.viewport.width_px, state.viewport.height_px)
+    moved = stepped(state, step_deg)
+    a, b = renderer.render_linear(state, size=size), renderer.render_linear(moved, size=size)
+    check_finite_bounded(a)
+    check_finite_bounded(b)
+    g_a, g_b = render_gbuffer(renderer, state, size=size), render_gbuffer(renderer, moved, size=size)
+    band = ndimage.binary_dilation(image_edges(g_a) | image_edges(g_b), iterations=EDGE_BAND_PX + (1 if local_mean else 0))
+    if local_mean:
+        a, b = (ndimage.uniform_filter(x[..., :3], size=(3, 3, 1)) for x in (a, b))
+    keep = ~band
+    dE = colorimetry.delta_E_2000(colorimetry.display_to_lab(colorimetry.display_encode(a[..., :3])),
+                                  colorimetry.display_to_lab(colorimetry.display_encode(b[..., :3])))
+    return (float(dE[keep].max()) if keep.any() else 0.0), int((keep & g_a.mask).sum()), np.where(keep, dE, 0.0)
