@@ -1,7 +1,7 @@
 """The sedan's body shell: cross-sections lofted along Z, split into paint and glass.
 
 Each station z has one closed cross-section: a right half from the underbody centre to the
-roof (or hood / trunk) centre through 15 control points, mirrored to the left. The control
+roof (or hood / trunk) centre through 13 control points, mirrored to the left. The control
 points come from the profile curves (:mod:`server.render.meshgen.profiles`); the curve through
 them is piecewise-cubic Hermite in chord length with a fixed sample count per segment, so the
 same grid line is the same feature (belt, roof rail, arch lip) at every station and the glass
@@ -26,9 +26,10 @@ SEGMENT_NAMES = (
 SEGMENT_SAMPLES = (6, 5, 6, 4, 7, 7, 6, 5, 10, 8, 6, 10)
 #: Side glass leans in by this angle from vertical (tumblehome; 20-30 deg on sedans).
 TUMBLEHOME_DEG = 24.0
-#: Greenhouse heights (top above belt, metres) over which the belt ledge and roof rail fade in:
-#: none below 9 cm (hood, trunk: the cowl is at 8 cm), whole from 22 cm, where the side glass
-#: starts (profiles.SIDE_GLASS_MIN_HEIGHT_M), so every glass quad keeps its ledge and rail.
+#: Greenhouse heights (top above belt, metres) over which the belt point, the belt ledge and the
+#: roof rail move from one rounded hood edge to their places around the side glass: rounded
+#: below 9 cm (hood, trunk: the cowl is at 8 cm), whole from 22 cm, where the side glass starts
+#: (profiles.SIDE_GLASS_MIN_HEIGHT_M), so every glass quad keeps its ledge and rail.
 LEDGE_FADE_H_M = (0.09, 0.22)
 
 
@@ -70,15 +71,24 @@ def _control_points(z: float) -> np.ndarray:
     rail = np.array((rail_x, top - min(0.5 * h, 0.07)))  # top of the side glass
     edge = np.array((rail_x - 0.06 - 0.1 * h, top - 0.2 * crown))
     # No glass, no ledge: over the hood and trunk the greenhouse is 5-8 cm high, and the ledge
-    # and rail points would fold the section into a 1-2 cm step (3 cm in, 1 cm straight up, in
-    # again) whose two bends turn the normal 20-30 deg between neighbouring ring samples, a
-    # crease of a few millimetres' radius along the whole fender: narrower than a pixel from a
-    # few metres, so the coat's highlight on it aliased into a dashed line. There the two points
-    # slide onto the chord from the belt to the roof edge (one rounded hood edge); they are
-    # whole where the greenhouse is tall enough for glass, so the glass edges do not move.
+    # and rail points folded the section into a 1-2 cm step (3 cm in, 1 cm straight up, in
+    # again) whose bends turned the normal 20-30 deg between neighbouring ring samples, creases
+    # of 2.8 mm radius along the whole fender: far narrower than a pixel from a few metres, so
+    # the coat's highlights on them aliased into dashed lines. There the belt, ledge and rail
+    # points slide onto one rounded edge from the shoulder to the roof edge (a quadratic Bezier
+    # whose control point is the corner (W, roof-edge height): vertical at the shoulder,
+    # level at the crown; smallest radius ~5 cm); where the greenhouse is tall enough for glass
+    # they are whole, so the glass edges do not move.
+    shoulder_point = np.array((W, shoulder))
+    corner = np.array((W, edge[1]))
+
+    def rounded_edge(t: float) -> np.ndarray:
+        return (1 - t) ** 2 * shoulder_point + 2 * t * (1 - t) * corner + t * t * edge
+
     w = float(pf.smoothstep(LEDGE_FADE_H_M[0], LEDGE_FADE_H_M[1], h))
-    ledge = w * ledge + (1.0 - w) * (belt_point + (edge - belt_point) / 3.0)
-    rail = w * rail + (1.0 - w) * (belt_point + 2.0 * (edge - belt_point) / 3.0)
+    belt_point = w * belt_point + (1.0 - w) * rounded_edge(0.30)
+    ledge = w * ledge + (1.0 - w) * rounded_edge(0.55)
+    rail = w * rail + (1.0 - w) * rounded_edge(0.80)
     return np.array([
         (0.00, yb),                      # underbody centre
         (0.55 * W, yb),                  # floor to the wheel-well inner wall
@@ -86,7 +96,7 @@ def _control_points(z: float) -> np.ndarray:
         (0.93 * W, yb + arch + 0.004),   # well ceiling out to the lip
         (0.985 * W, lip),                # arch lip / sill
         (0.995 * W, lower),              # lower door
-        (1.000 * W, shoulder),           # shoulder line: the widest point
+        shoulder_point,                  # shoulder line: the widest point
         belt_point,                      # belt line
         ledge,                           # glass base (belt ledge)
         rail,                            # roof rail (top of the side glass)
