@@ -44,7 +44,8 @@ LINEAR_MAX = 1e3
 
 
 # Hard paints: analytic truths sampled at real instrument geometries, as tests/paint/synthetic.py
-# makes them for the colour-table tests (same functions, same geometries).
+# makes them for the colour-table tests (same functions, same geometries). A truth maps
+# (theta_h, theta_d) in degrees to (..., 3) CIELAB; geometries are (incidence, aspecular, azimuth) deg.
 MA_T12_45 = [(45, a, 0) for a in (-15, 15, 25, 45, 75, 110)]
 ASTM_MINIMUM = [(45, a, 0) for a in (15, 45, 110)]
 

@@ -90,6 +90,16 @@ def test_edges_find_the_silhouette_and_leave_the_smooth_body():
     assert not edges[inside].any()
 
 
+@pytest.mark.parametrize("value,message", [(np.nan, "NaN"), (np.inf, "NaN or inf"), (-np.inf, "NaN or inf"),
+                                           (-1e-3, "negative"), (H.LINEAR_MAX, "over")])
+def test_finite_bounded_check_refuses_nan_inf_negative_and_huge(value, message):
+    linear = np.full((4, 4, 4), 0.5, np.float32)
+    H.check_finite_bounded(linear)  # a plain frame passes
+    linear[2, 1, 0] = value
+    with pytest.raises(ValueError, match=message):
+        H.check_finite_bounded(linear)
+
+
 # -- lights ----------------------------------------------------------------------------------------
 
 def _lights(n: int) -> list[Light]:
