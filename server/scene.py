@@ -95,6 +95,9 @@ class SceneState(_Strict):
     layout: Layout = Layout()
     viewport: Viewport = Viewport()
     exposure_ev: float = Field(0.0, ge=-10.0, le=10.0)
+    #: The environment's diffuse light on the basecoat (docs/paint-model.md sec. 1); off: the
+    #: basecoat is lit by the directional lights alone (the coat still reflects the environment).
+    ambient: bool = Field(True, strict=True, description="light the basecoat by the environment's irradiance")
     light_mode: LightMode = "explicit"
     passes: PassMode = "single"
     lod: LodMode = "auto"

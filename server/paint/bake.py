@@ -8,6 +8,7 @@ flakes      FlakeTextures (flakes.py) or None: explicit mip chain + correction
 peel        PeelTextures (peel.py) or None: height, emboss pair, normal map
 coat        CoatParams: IOR, k_gloss (peel.gloss_to_scale), DOI blur (peel.doi_to_blur_rad)
 features    frozenset of 'flakes', 'peel', 'doi' (blur > 0): the shader variant to compile
+albedo      (64, 3) float32 basecoat albedo a(theta_o) of the ambient term (table.bake_albedo)
 ==========  ==========================================================================
 
 Cache: an in-process LRU (:data:`LRU_SIZE` bakes) in front of an on-disk cache of one ``.npz`` a
@@ -36,7 +37,7 @@ from . import peel as peel_mod
 from .schema import PaintFile, dump_paint
 
 #: Bumped when any builder's output changes: part of every cache key.
-BAKE_VERSION = 3
+BAKE_VERSION = 4
 #: Bakes kept in memory. A bake is ~2-6 MB (a 256 table, flakes, peel); 32 covers the built-in
 #: catalog and a comparison session's user paints.
 LRU_SIZE = 32
@@ -74,6 +75,9 @@ class PaintTextures:
     peel: peel_mod.PeelTextures | None
     coat: CoatParams
     features: frozenset
+    #: (table.ALBEDO_SAMPLES, 3) float32: the basecoat's directional-hemispherical reflectance at
+    #: theta_o = table.albedo_angles() (the ambient term's albedo, table.bake_albedo)
+    albedo: np.ndarray | None = None
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every texture by name, for ``paint bake`` and the disk cache."""
@@ -83,6 +87,8 @@ class PaintTextures:
         if self.peel is not None:
             out.update(self.peel.arrays())
         out["coat"] = np.array([self.coat.ior, self.coat.gloss_scale, self.coat.doi_blur_rad])
+        if self.albedo is not None:
+            out["albedo"] = self.albedo
         return out
 
 
@@ -121,7 +127,7 @@ def _features(flakes, peel, coat: CoatParams) -> frozenset:
 
 
 def _build(paint: PaintFile, parametrisation: str, resolution: int | None, flake_size: int, peel_size: int, key: str) -> PaintTextures:
-    from .table import DEFAULT_RESOLUTION, build_colour_table
+    from .table import DEFAULT_RESOLUTION, bake_albedo, build_colour_table
 
     table = build_colour_table(paint, parametrisation, resolution or DEFAULT_RESOLUTION)
     # a seed per paint id: two paints side by side never show the same flake or peel pattern
@@ -131,7 +137,8 @@ def _build(paint: PaintFile, parametrisation: str, resolution: int | None, flake
     peel = peel_mod.build_peel(paint, size=peel_size, seed=seed)
     c = paint.clearcoat
     coat = CoatParams(c.ior, peel_mod.gloss_to_scale(c.gloss_20_gu), peel_mod.doi_to_blur_rad(c.doi))
-    return PaintTextures(paint.id, key, table, flakes, peel, coat, _features(flakes, peel, coat))
+    albedo = bake_albedo(table, coat.ior, coat.gloss_scale)
+    return PaintTextures(paint.id, key, table, flakes, peel, coat, _features(flakes, peel, coat), albedo)
 
 
 def _save(path: Path, tex: PaintTextures) -> None:
@@ -165,9 +172,10 @@ def _load(path: Path, key: str) -> PaintTextures | None:
         peel = peel_mod.PeelTextures.from_arrays(arrays) if "peel_scalars" in arrays else None
         ior, gloss, blur = (float(x) for x in arrays["coat"])
         coat = CoatParams(ior, gloss, blur)
+        albedo = arrays["albedo"].astype(np.float32)
     except (OSError, ValueError, KeyError, json.JSONDecodeError):
         return None  # unreadable or from another layout: rebuild (the file is overwritten)
-    return PaintTextures(meta["paint_id"], key, table, flakes, peel, coat, _features(flakes, peel, coat))
+    return PaintTextures(meta["paint_id"], key, table, flakes, peel, coat, _features(flakes, peel, coat), albedo)
 
 
 def bake_paint(

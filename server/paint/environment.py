@@ -287,6 +287,8 @@ class Environment:
         self.name = name
         self._blurred_cache: dict[float, np.ndarray] = {}
         self._lock = threading.Lock()
+        self._irradiance_sh: np.ndarray | None = None
+        self._irradiance_table: np.ndarray | None = None
 
     # ---- constructors
     @classmethod
@@ -370,6 +372,24 @@ class Environment:
         """Solid-angle-weighted mean radiance per channel (the white-furnace value)."""
         return _energy(self.equirect)
 
+    def irradiance_sh(self) -> np.ndarray:
+        """(9, 3) SH coefficients of this environment's E(N) / pi (cached; see
+        :func:`sh_irradiance_coefficients`). The renderer's ambient term evaluates them per pixel."""
+        cached = self._irradiance_sh
+        if cached is None:
+            cached = self._irradiance_sh = sh_irradiance_coefficients(sh_radiance_coefficients(self.equirect))
+        return cached
+
+    def irradiance(self, normals: np.ndarray) -> np.ndarray:
+        """E(N) / pi (..., 3) for unit normals: the exact cosine integral of the map, tabulated once
+        on a normal grid of :data:`IRRADIANCE_TABLE_HEIGHT` rows and looked up bilinearly (the
+        reference evaluator's ambient irradiance; the renderer approximates it by 9 SH terms)."""
+        table = self._irradiance_table
+        if table is None:
+            h = IRRADIANCE_TABLE_HEIGHT
+            table = self._irradiance_table = brute_force_irradiance(self.equirect, equirect_directions(h, 2 * h))
+        return _bilinear_equirect(table, equirect_uv(normals))
+
 
 # --- procedural presets ---------------------------------------------------------------------------
 
@@ -409,13 +429,15 @@ def _showroom(d: np.ndarray, px_rad: float) -> np.ndarray:
     on_ceiling = (t_y <= np.minimum(t_x, t_z)) & (dy > 0)
     base = np.where(on_floor, floor_col, np.where(on_ceiling, 0.05, (1 - cove) * 0.12 + cove * wall_col))
     out += base[..., None] * white
-    # overhead: three strip softboxes along the car, 1 m wide, 9 m long, radiance 15
+    # overhead: three strip softboxes along the car, 1 m wide, 9 m long, radiance 4 (calibrated
+    # against the lights: a white diffuser facing up gets E_env / pi ~ 1.1 from the room, about
+    # what the key light gives it; at radiance 15 it got 3.1 and every bonnet clipped)
     strips = sum(_box(p[..., 0], x - 0.5, x + 0.5, soft) for x in (-2.2, 0.0, 2.2)) * _box(p[..., 2], -4.5, 4.5, soft)
-    out += (on_ceiling * strips * 15.0)[..., None] * white
-    # side walls: tall softboxes 10 m long, 1.2..4.2 m high, radiance 8
+    out += (on_ceiling * strips * 4.0)[..., None] * white
+    # side walls: tall softboxes 10 m long, 1.2..4.2 m high, radiance 3
     on_side = (t_x < np.minimum(t_y, t_z))
     side = _box(p[..., 2], -5.0, 5.0, soft) * _box(py, 1.2, 4.2, soft)
-    out += (on_side * side * 8.0)[..., None] * white
+    out += (on_side * side * 3.0)[..., None] * white
     # front and back walls: a warmer 6 m panel each, radiance 5
     on_end = (t_z < np.minimum(t_y, t_x))
     end = _box(p[..., 0], -3.0, 3.0, soft) * _box(py, 1.0, 4.0, soft)
@@ -491,7 +513,7 @@ def builtin(name: str, width: int = 1024) -> Environment:
 
 def showroom(width: int = 1024) -> Environment:
     """The default environment: a car studio (softbox strips overhead and at the sides, grey
-    walls 0.1-0.25, a floor with a soft cove; softboxes 5-15)."""
+    walls 0.1-0.25, a floor with a soft cove; softboxes 3-5)."""
     return builtin("showroom", width)
 
 
@@ -511,3 +533,80 @@ def load_environment(name_or_path: str | Path, width: int = 1024) -> Environment
     if not path.is_file():
         raise FileNotFoundError(f"environment: no such file {s}")
     return _hdr_cached(str(path.resolve()), path.stat().st_mtime_ns, MAX_WIDTH_PX)
+
+
+# --- diffuse irradiance (the basecoat's ambient term) ----------------------------------------
+
+#: Equirect height the irradiance is computed from: irradiance is a cosine-weighted integral, so a
+#: box-downsampled map (which keeps every texel's energy) changes it by well under 0.1 % at 64 rows
+#: (tests/paint/test_environment.py compares against the full map).
+IRRADIANCE_SOURCE_HEIGHT = 64
+#: Rows of the brute-force irradiance table of the reference evaluator (normals on an equirect
+#: grid, bilinear between them); irradiance varies on the scale of the cosine lobe, so 64 rows
+#: (2.8 deg) interpolate it to ~1e-4 relative.
+IRRADIANCE_TABLE_HEIGHT = 64
+#: Ramamoorthi & Hanrahan 2001, "An Efficient Representation for Irradiance Environment Maps",
+#: eq. 12: the clamped-cosine kernel's SH coefficients A_l for l = 0, 1, 2.
+SH_COSINE_A = (np.pi, 2.0 * np.pi / 3.0, np.pi / 4.0)
+
+
+def sh_basis(directions: np.ndarray) -> np.ndarray:
+    """The 9 real spherical harmonics Y_lm, l <= 2, at unit directions (..., 3) -> (..., 9).
+
+    Order (l, m): (0,0), (1,-1), (1,0), (1,1), (2,-2), (2,-1), (2,0), (2,1), (2,2) with
+    Ramamoorthi & Hanrahan's (2001, eq. 3) Cartesian forms in the frame where +Y is up:
+    z of the paper is our y (the zenith), x and y of the paper are our z and x.
+    """
+    d = _normalize(directions)
+    x, y, z = d[..., 2], d[..., 0], d[..., 1]  # the paper's axes: z = up
+    return np.stack([
+        np.full_like(x, 0.282095),
+        0.488603 * y, 0.488603 * z, 0.488603 * x,
+        1.092548 * x * y, 1.092548 * y * z, 0.315392 * (3.0 * z * z - 1.0), 1.092548 * x * z,
+        0.546274 * (x * x - y * y),
+    ], axis=-1)
+
+
+def _equirect_solid_angles(height: int, width: int) -> np.ndarray:
+    """Exact solid angle (sr) of each row's pixels of an equirect map, (height,); sums to 4 pi / width per column."""
+    edges = np.linspace(0.0, np.pi, height + 1)
+    return (np.cos(edges[:-1]) - np.cos(edges[1:])) * (2.0 * np.pi / width)
+
+
+def _irradiance_source(img: np.ndarray, height: int = IRRADIANCE_SOURCE_HEIGHT) -> np.ndarray:
+    img = np.asarray(img, dtype=np.float64)
+    factor = 1
+    while img.shape[0] // (2 * factor) >= height and img.shape[0] % (2 * factor) == 0:
+        factor *= 2
+    return _downsample(img, factor) if factor > 1 else img
+
+
+def sh_radiance_coefficients(equirect: np.ndarray) -> np.ndarray:
+    """(9, 3) SH projection L_lm of an equirect radiance map (exact per-pixel solid angles)."""
+    img = _irradiance_source(equirect)
+    h, w = img.shape[:2]
+    weight = np.broadcast_to(_equirect_solid_angles(h, w)[:, None], (h, w))
+    Y = sh_basis(equirect_directions(h, w))
+    return np.einsum("hwk,hw,hwc->kc", Y, weight, img)
+
+
+def sh_irradiance_coefficients(radiance_sh: np.ndarray) -> np.ndarray:
+    """(9, 3) coefficients of E(N) / pi from L_lm: A_l L_lm / pi (R & H eq. 7), so that
+    ``sh_basis(N) @ coeffs`` is the value of a white diffuser (DESIGN sec. 2) facing N."""
+    A = np.array([SH_COSINE_A[0]] + [SH_COSINE_A[1]] * 3 + [SH_COSINE_A[2]] * 5)
+    return np.asarray(radiance_sh, dtype=np.float64) * (A / np.pi)[:, None]
+
+
+def brute_force_irradiance(equirect: np.ndarray, normals: np.ndarray, chunk: int = 2048) -> np.ndarray:
+    """E(N) / pi for unit normals (..., 3): the cosine-weighted integral of the map over each
+    normal's hemisphere, summed over every texel (no approximation beyond the source texels)."""
+    img = _irradiance_source(equirect)
+    h, w = img.shape[:2]
+    dirs = equirect_directions(h, w).reshape(-1, 3)
+    weighted = (img * _equirect_solid_angles(h, w)[:, None, None]).reshape(-1, 3) / np.pi
+    n = _normalize(normals).reshape(-1, 3)
+    out = np.empty((n.shape[0], 3))
+    for start in range(0, n.shape[0], chunk):
+        cos = np.maximum(n[start:start + chunk] @ dirs.T, 0.0)
+        out[start:start + chunk] = cos @ weighted
+    return out.reshape(np.shape(normals)[:-1] + (3,))

@@ -3,6 +3,7 @@
 
     C = sum_l c_l E_l max(N.L_l, 0) R(N, V, L_l)                       lights, exact
       + k_gloss F_coat(N.V; ior) Env_DOI(R_V)                         clearcoat reflection
+      + a(theta) E_env(N) / pi                                        ambient (``ambient=True``)
 
 * V is exact per pixel (from the G-buffer position to the eye), or one direction for an
   orthographic view; L_l is each light's direction, c_l its colour
@@ -13,7 +14,12 @@
 * F_coat is the exact unpolarised dielectric Fresnel at the paint's clearcoat IOR;
   k_gloss = ``peel.gloss_to_scale(gloss_20_gu)``; Env_DOI is the full-resolution environment
   blurred to ``peel.doi_to_blur_rad(doi)``, looked up exactly at R_V = 2 (N.V) N - V.
-* Flakes are off (F_flake = 1: compare flaked renders by local means); no orange peel; no ambient.
+* The ambient term (docs/paint-model.md sec. 1): E_env(N) / pi is the exact cosine integral of
+  the environment (``Environment.irradiance``); a(theta) is the directional-hemispherical
+  reflectance of R itself, integrated numerically (``table.directional_albedo``) at
+  ``table.albedo_angles()`` and interpolated linearly in theta, less the coat's Fresnel share
+  (``table.basecoat_albedo``), the same definition the renderer bakes from its colour table.
+* Flakes are off (F_flake = 1: compare flaked renders by local means); no orange peel.
 
 Pixels outside the mask, or with a zero or non-finite normal, are 0; nothing returns NaN.
 """
@@ -28,10 +34,14 @@ import numpy as np
 from . import colorimetry
 from .geometry import angles_from_vectors
 from .schema import PaintFile
+from .table import albedo_angles, basecoat_albedo, directional_albedo
 from .truth.fresnel import fresnel_dielectric
 
 #: Pixels per evaluation chunk: bounds the temporaries (~30 arrays of (chunk, 3) float64, 50 MB).
 CHUNK_PIXELS = 1 << 16
+#: Half-vector grid of the reference's albedo integral: coarser than the bake's (a measurement
+#: model costs ~7 us a point); 96 x 48 matches 192 x 96 to 1e-4 on the catalog paints.
+ALBEDO_GRID = (96, 48)
 
 
 @dataclass(frozen=True)
@@ -99,6 +109,13 @@ def _coat_terms(paint: PaintFile | None, brdf) -> tuple[float | None, float, flo
     return getattr(brdf, "coat_ior", None), 1.0, 0.0
 
 
+def albedo(brdf, ior: float, gloss_scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """(theta_o degrees, basecoat albedo (M, 3)) of ``brdf`` for the ambient term."""
+    theta_o = albedo_angles()
+    a = directional_albedo(lambda N, V, L: _reflectance(brdf, N, V, L), theta_o, grid=ALBEDO_GRID)
+    return theta_o, basecoat_albedo(a, theta_o, ior, gloss_scale)
+
+
 def evaluate(
     gbuffer: GBuffer,
     brdf,
@@ -107,6 +124,7 @@ def evaluate(
     view_direction: np.ndarray | None = None,
     paint: PaintFile | None = None,
     environment=None,
+    ambient: bool = True,
 ) -> np.ndarray:
     """Scene-linear image (H, W, 3) float64 of the paint on the G-buffer.
 
@@ -126,7 +144,10 @@ def evaluate(
         Gives the clearcoat (IOR, gloss, DOI) of the environment term; without it the term uses
         the truth's ``coat_ior`` (if any) with k_gloss 1 and no blur.
     environment : server.paint.environment.Environment, optional
-        ``radiance(directions, blur_rad)``; None: lights only.
+        ``radiance(directions, blur_rad)`` and ``irradiance(normals)``; None: lights only.
+    ambient : bool
+        With an environment, add the ambient term (``scene.SceneState.ambient``, default on as
+        in the product); False: the environment lights the coat reflection only.
 
     Returns
     -------
@@ -145,6 +166,9 @@ def evaluate(
     light_dirs = [np.asarray(l.to_light(), dtype=np.float64) for l in lights]
     light_rgb = [colorimetry.cct_to_linear_rgb(l.cct_K) * l.irradiance for l in lights]
     ior, k_gloss, blur = _coat_terms(paint, brdf)
+    use_ambient = ambient and environment is not None
+    if use_ambient:
+        theta_table, albedo_table = albedo(brdf, ior if ior is not None else 1.5, k_gloss if ior is not None else 0.0)
     for start in range(0, idx.size, CHUNK_PIXELS):
         sel = idx[start:start + CHUNK_PIXELS]
         N = Nall[sel]
@@ -165,6 +189,11 @@ def evaluate(
             R_V = 2.0 * NoV[front, None] * N[front] - V[front]
             F = fresnel_dielectric(NoV[front], ior)
             C[front] += k_gloss * F[:, None] * environment.radiance(R_V, blur)
+        if use_ambient:
+            front = NoV > 0.0
+            theta = np.degrees(np.arccos(np.clip(NoV[front], 0.0, 1.0)))
+            a = np.stack([np.interp(theta, theta_table, albedo_table[:, c]) for c in range(3)], axis=-1)
+            C[front] += a * environment.irradiance(N[front])
         out[sel] = C
     return np.maximum(np.nan_to_num(out.reshape(H, W, 3), nan=0.0, posinf=0.0, neginf=0.0), 0.0)
 

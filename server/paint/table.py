@@ -311,3 +311,93 @@ def build_colour_table(paint_or_model, parametrisation: str = "hd", resolution: 
         a, b = par.from_uv(U, V)
         data[j : j + rows] = model._evaluate(a, b).astype(np.float16)
     return ColourTable(data, par.name, n, model.samples, model.conflicts)
+
+
+# --- directional-hemispherical reflectance (the basecoat's ambient term) ----------------------
+
+#: Viewing angles of the baked albedo: theta_o = 0 .. 90 deg in ALBEDO_SAMPLES - 1 equal steps
+#: (1.4 deg); the albedo varies slowly with theta_o except toward grazing, where the Fresnel term
+#: does, and the texture is read with linear filtering.
+ALBEDO_SAMPLES = 64
+#: Half-vector grid of :func:`directional_albedo`: columns uniform in u = sqrt(theta_h / 90 deg)
+#: (the table's own axis, so the coat lobe of a 1 deg-step goniometer gets ~20 rows), azimuths
+#: uniform over the half circle (isotropy gives the other half). 192 x 96 matches a 4x finer grid
+#: to 2e-4 on the catalog (tests/paint/test_table.py).
+ALBEDO_GRID = (192, 96)
+
+
+def directional_albedo(reflectance: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+                       theta_o_deg: np.ndarray, grid: tuple[int, int] = ALBEDO_GRID) -> np.ndarray:
+    """a(theta_o) = (1/pi) int R(omega_i, omega_o) cos(theta_i) d omega_i, RGB (..., 3).
+
+    The directional-hemispherical reflectance of a reflectance factor R (1 = white diffuser, so
+    a = 1 for R = 1): what the paint returns under a uniform environment of radiance 1.
+    Integrated over the half vector H (omega_i = 2 (V.H) H - V, d omega_i = 4 (V.H) d omega_H),
+    midpoint rule on ``grid`` = (u, phi) with u = sqrt(theta_h / 90 deg), phi over [0, pi] and
+    doubled (isotropic paints). ``reflectance(N, V, L)`` takes (n, 3) unit vectors.
+    """
+    theta_o = np.radians(np.clip(np.asarray(theta_o_deg, dtype=np.float64), 0.0, 90.0))
+    n_u, n_phi = grid
+    u = (np.arange(n_u) + 0.5) / n_u
+    phi = (np.arange(n_phi) + 0.5) / n_phi * np.pi
+    uu, pp = np.meshgrid(u, phi, indexing="ij")
+    theta_h = 0.5 * np.pi * uu * uu
+    # d omega_H = sin theta_h d theta_h d phi, d theta_h = pi u du
+    d_omega_h = np.sin(theta_h) * np.pi * uu * (1.0 / n_u) * (np.pi / n_phi)
+    H = np.stack([np.sin(theta_h) * np.cos(pp), np.sin(theta_h) * np.sin(pp), np.cos(theta_h)], axis=-1).reshape(-1, 3)
+    d_omega_h = d_omega_h.reshape(-1)
+    N = np.array([0.0, 0.0, 1.0])
+    out = np.zeros(theta_o.shape + (3,))
+    for index in np.ndindex(theta_o.shape):
+        t = theta_o[index]
+        V = np.array([np.sin(t), 0.0, np.cos(t)])
+        VoH = H @ V
+        L = 2.0 * VoH[:, None] * H - V
+        ok = (VoH > 0.0) & (L[:, 2] > 0.0)
+        if not ok.any():
+            continue
+        R = np.asarray(reflectance(np.broadcast_to(N, L[ok].shape), np.broadcast_to(V, L[ok].shape), L[ok]), dtype=np.float64)
+        w = L[ok, 2] * 4.0 * VoH[ok] * d_omega_h[ok] * 2.0 / np.pi  # x 2: phi in [pi, 2 pi]
+        out[index] = np.nan_to_num(R, nan=0.0).T @ w
+    return out
+
+
+def basecoat_albedo(table_albedo: np.ndarray, theta_o_deg: np.ndarray, ior: float, gloss_scale: float) -> np.ndarray:
+    """The albedo the ambient term multiplies: the table's a(theta_o) less the coat's share.
+
+    The table holds everything the goniometer saw, the coat's mirror lobe included; under
+    environment light the coat is the separate clearcoat term k_gloss F_coat(theta) Env, whose
+    value under a uniform environment of radiance 1 is k_gloss F_coat(theta). Subtracting it
+    keeps the total under a uniform environment at exactly the table's a(theta_o) (nothing
+    counted twice); clamped at 0 where a table's lobe holds less than the Fresnel share.
+    """
+    from .truth.fresnel import fresnel_dielectric
+
+    F = fresnel_dielectric(np.cos(np.radians(np.asarray(theta_o_deg, dtype=np.float64))), ior)
+    return np.maximum(np.asarray(table_albedo, dtype=np.float64) - gloss_scale * np.asarray(F)[..., None], 0.0)
+
+
+def albedo_angles(samples: int = ALBEDO_SAMPLES) -> np.ndarray:
+    """theta_o (degrees) of the baked albedo's texels: 0 .. 90 in ``samples - 1`` steps."""
+    return np.linspace(0.0, 90.0, samples)
+
+
+def table_reflectance(table: ColourTable) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """R(N, V, L) of a baked table as the GPU samples it (:meth:`ColourTable.lookup`)."""
+    from .geometry import angles_from_vectors
+
+    def reflectance(N, V, L):
+        ang = angles_from_vectors(N, V, L)
+        if table.parametrisation == "ta":
+            return table.lookup(ang.theta, ang.alpha)
+        return table.lookup(ang.theta_h, ang.theta_d)
+
+    return reflectance
+
+
+def bake_albedo(table: ColourTable, ior: float, gloss_scale: float, samples: int = ALBEDO_SAMPLES) -> np.ndarray:
+    """(samples, 3) float32: the basecoat albedo at :func:`albedo_angles` (row = theta_o), from
+    the table in its own parametrisation."""
+    theta_o = albedo_angles(samples)
+    a = directional_albedo(table_reflectance(table), theta_o)
+    return basecoat_albedo(a, theta_o, ior, gloss_scale).astype(np.float32)

@@ -348,6 +348,7 @@ class Renderer:
             flakes=paint.has_flakes and tier == "full" and flakes_resolved,
             peel=paint.has_peel and tier in ("full", "no-flakes"),
             parametrisation=paint.parametrisation,  # type: ignore[arg-type]
+            ambient=state.ambient,
         )
         return self.feature_filter(features) if self.feature_filter is not None else features
 
@@ -437,9 +438,9 @@ class Renderer:
     def _draw_paint(self, mesh, paint, environment, frame, features, tier, passes, cull: bool | None = None) -> None:
         # bakes first: a bake binds its own framebuffer and state, the draw's state comes after
         if tier == "merged":
-            self.lightmaps.get("merged", paint, environment, frame)
+            self.lightmaps.get("merged", paint, environment, frame, features.ambient)
             self._cull(cull)
-            self.merged.render(mesh, paint, environment, frame, display_out=features.display_out)
+            self.merged.render(mesh, paint, environment, frame, display_out=features.display_out, ambient=features.ambient)
             return
         light_sphere = self.lightmaps.get("lights", paint, environment, frame) if features.light_mode == "spheremap" else None
         env_sphere = self.lightmaps.get("env", paint, environment, frame) if features.environment == "sphere" else None

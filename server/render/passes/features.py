@@ -31,6 +31,8 @@ class Features:
     #: write display sRGB straight to the 8-bit target (the display pass folded in; single pass,
     #: single sample, no linear read-back wanted)
     display_out: bool = False
+    #: the environment's diffuse light on the basecoat (common_ambient.glsl); scene.SceneState.ambient
+    ambient: bool = False
 
     def __post_init__(self):
         validate_choice(self.light_mode, LIGHT_MODES, "light_mode")
@@ -49,4 +51,6 @@ class Features:
             out["TABLE_TA"] = True
         if self.display_out:
             out["DISPLAY_OUT"] = True
+        if self.ambient:
+            out["AMBIENT"] = True
         return out

@@ -7,11 +7,14 @@
 //   BAKE_LIGHTS         the light map (spheremap light mode)
 //   BAKE_ENV            the environment alone, blurred to this paint's DOI (ENV_SPHERE coat)
 //   BAKE_LIGHTS+BAKE_ENV  the merged single texture: lights + k_gloss F_coat Env (far traffic)
+//   AMBIENT (with BAKE_ENV+BAKE_LIGHTS)  adds a(theta) E_env(N) / pi to rgb and the luminance of
+//                       E_env(N) / pi to alpha: the merged tier carries the ambient term too
 #define ENV_CUBE
 #include "common_math.glsl"
 #include "common_table.glsl"
 #include "common_lights.glsl"
 #include "common_coat.glsl"
+#include "common_ambient.glsl"
 #include "common_display.glsl"
 
 #if defined VERTEX_SHADER
@@ -44,7 +47,8 @@ void main() {
 #endif
 #if defined BAKE_ENV
 #if defined BAKE_LIGHTS
-    rgb += coat_reflection(N, V);
+    rgb += coat_reflection(N, V) + ambient_basecoat(N, V);
+    alpha += dot(ambient_irradiance(N), u_luminance_weights);
 #else
     rgb = environment_radiance(reflect(-V, N));
 #endif

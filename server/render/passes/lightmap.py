@@ -5,7 +5,8 @@ Three kinds, cached per paint and rebaked only when their inputs change:
 * ``lights``: the spheremap light mode; key = (lights, view orientation, paint).
 * ``env``: the environment as the paper's sphere map at the paint's DOI blur; key = (view
   orientation, blur).
-* ``merged``: lights + clearcoat environment in one texture (far traffic); key = both.
+* ``merged``: lights + clearcoat environment (+ the ambient term, when asked) in one texture
+  (far traffic); key = both, and whether the ambient term is in.
 
 :attr:`LightMapPass.rebakes` counts bakes, so a test or the benchmark can check that an
 unchanged view does not rebake.
@@ -19,7 +20,7 @@ import moderngl
 
 from ..context import park_framebuffer
 from .base import FrameUniforms, bind_textures, frame_values, paint_values, set_uniforms
-from .resources import EnvironmentGPU, PaintGPU
+from .resources import EnvironmentGPU, PaintGPU, ambient_textures
 from .shader import ProgramCache
 
 SHADER = "lightmap.glsl"
@@ -46,18 +47,22 @@ class LightMapPass:
         self.rebakes = 0
         self._cache: OrderedDict[tuple, tuple[moderngl.Texture, moderngl.Framebuffer]] = OrderedDict()
 
-    def _key(self, kind: str, paint: PaintGPU, environment: EnvironmentGPU | None, frame: FrameUniforms) -> tuple:
+    def _key(self, kind: str, paint: PaintGPU, environment: EnvironmentGPU | None, frame: FrameUniforms,
+             ambient: bool = False) -> tuple:
         orientation = frame.orientation_key()
         env_name = environment.name if environment is not None else None
         if kind == "env":
             return (kind, env_name, orientation, round(paint.doi_blur_rad, 4))
         if kind == "lights":
             return (kind, paint.paint_id, paint.parametrisation, orientation, frame.light_key())
-        return (kind, env_name, paint.paint_id, paint.parametrisation, orientation, frame.light_key())
+        return (kind, env_name, paint.paint_id, paint.parametrisation, orientation, frame.light_key(), ambient)
 
-    def get(self, kind: str, paint: PaintGPU, environment: EnvironmentGPU | None, frame: FrameUniforms) -> moderngl.Texture:
-        """The ``kind`` map for this paint and view, baked if not cached."""
-        key = self._key(kind, paint, environment, frame)
+    def get(self, kind: str, paint: PaintGPU, environment: EnvironmentGPU | None, frame: FrameUniforms,
+            ambient: bool = False) -> moderngl.Texture:
+        """The ``kind`` map for this paint and view, baked if not cached; ``ambient`` (merged
+        only) bakes the ambient term in."""
+        ambient = ambient and kind == "merged"
+        key = self._key(kind, paint, environment, frame, ambient)
         hit = self._cache.get(key)
         if hit is not None:
             self._cache.move_to_end(key)
@@ -66,7 +71,7 @@ class LightMapPass:
         texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
         texture.repeat_x = texture.repeat_y = False
         fbo = self.ctx.framebuffer(color_attachments=[texture])
-        self._bake(kind, paint, environment, frame, fbo)
+        self._bake(kind, paint, environment, frame, fbo, ambient)
         self._cache[key] = (texture, fbo)
         while len(self._cache) > CACHE_ENTRIES:
             _, (old_texture, old_fbo) = self._cache.popitem(last=False)
@@ -74,16 +79,20 @@ class LightMapPass:
             old_texture.release()
         return texture
 
-    def _bake(self, kind, paint, environment, frame, fbo) -> None:
+    def _bake(self, kind, paint, environment, frame, fbo, ambient: bool = False) -> None:
         defines = dict(_DEFINES[kind])
         if paint.parametrisation == "ta":
             defines["TABLE_TA"] = True
+        if ambient:
+            defines["AMBIENT"] = True
         program = self.programs.get(SHADER, defines)
         set_uniforms(program, frame_values(frame))
         set_uniforms(program, paint_values(paint))
         textures = {"u_table": paint.table}
         if environment is not None:
             textures["u_env_cube"] = environment.cube(paint.doi_blur_rad)
+        if ambient:
+            textures.update(ambient_textures(paint, environment))
         bind_textures(program, textures)
         previous = self.ctx.fbo
         scissor = self.ctx.scissor

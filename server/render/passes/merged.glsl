@@ -1,6 +1,7 @@
 // merged.glsl: far traffic (the paper, sec. 3.4): colour + environment merged into one
-// reflection-space texture per paint (lightmap.glsl with BAKE_LIGHTS and BAKE_ENV), one lookup
-// a pixel; no flakes, no orange peel. The cost of a classical textured GL rendering.
+// reflection-space texture per paint (lightmap.glsl with BAKE_LIGHTS and BAKE_ENV, and AMBIENT
+// when the scene has the ambient term: then rgb holds it and alpha the ambient irradiance too),
+// one lookup a pixel; no flakes, no orange peel. The cost of a classical textured GL rendering.
 #include "common_math.glsl"
 #include "common_vertex.glsl"
 #include "common_coat.glsl"

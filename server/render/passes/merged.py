@@ -21,9 +21,10 @@ class MergedPass:
         self.lightmaps = lightmaps
 
     def render(self, mesh: MeshGPU, paint: PaintGPU, environment: EnvironmentGPU | None, frame: FrameUniforms,
-               display_out: bool = False) -> None:
-        """Draw ``mesh``; ``display_out`` writes display sRGB (common_output.glsl) instead of linear."""
-        merged = self.lightmaps.get("merged", paint, environment, frame)
+               display_out: bool = False, ambient: bool = False) -> None:
+        """Draw ``mesh``; ``display_out`` writes display sRGB (common_output.glsl) instead of linear;
+        ``ambient`` uses the map with the ambient term baked in (lightmap.glsl AMBIENT)."""
+        merged = self.lightmaps.get("merged", paint, environment, frame, ambient)
         program = self.programs.get(SHADER, {"DISPLAY_OUT": True} if display_out else {})
         set_uniforms(program, frame_values(frame))
         bind_textures(program, {"u_merged": merged})

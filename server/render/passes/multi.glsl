@@ -5,7 +5,7 @@
 //   (colour pass)     x basecoat                                                  (multiply)
 //   PASS_PARTICLES    x (1 - a) G~ + a c g~                                        (multiply)
 //   PASS_CORRECTION   x 1 / G~                                                    (multiply)
-//   PASS_ENVIRONMENT  + environment, weighted by alpha = k_gloss F_coat             (SRC_ALPHA, ONE)
+//   PASS_ENVIRONMENT  + k_gloss F_coat Env + a(theta) E_env / pi (AMBIENT)         (ONE, ONE)
 // Emboss (the paper's "diffuse bump mapping", peel.emboss_shading): E0(uv) + E1(uv + d) - 1
 // = (h(uv) - h(uv + d)) / (2 h_max) ~ -|d| grad h . l / (2 h_max), so with
 // K = 2 h_max / |d|_m * sin(theta_L) / max(N.L, 0.2) the sum of the two passes is 1 + dN.L / N.L,
@@ -13,21 +13,28 @@
 // Particles x correction = 1 - a + a c g~ / G~ = F_flake of flakes.py, exactly; the particles
 // pass carries the binder share (1 - a) G~ so that the product needs no division by blending.
 // Flakes and the emboss follow the key light (the paper's single-light construction).
-// Unpainted parts output the identity of each blend (1 for multiply, 0 for add).
+// Unpainted parts output the identity of each blend (1 for multiply, 0 for add), except the
+// environment pass, which adds their ambient light (base colour x E_env / pi), as surface.glsl.
+// The environment pass carries all of the environment's light: the coat reflection, weighted by
+// k_gloss F_coat (premultiplied: the paper's alpha blend with the product done in the shader), and
+// the ambient basecoat term, added after the flake passes as the single pass adds it (unflaked).
 #include "common_math.glsl"
 #include "common_vertex.glsl"
 #include "common_surface.glsl"
 #include "common_coat.glsl"
+#include "common_ambient.glsl"
 
 #if defined VERTEX_SHADER
 out vec3 v_position;
 out vec3 v_normal;
 out float v_painted;
+out vec3 v_base_colour;
 void main() {
     v_position = in_position;
     vec3 V = vertex_to_eye();
     v_normal = vertex_normal(V);
     v_painted = in_painted;
+    v_base_colour = in_base_colour;
     gl_Position = clip_position();
 }
 
@@ -42,6 +49,7 @@ uniform float u_emboss_h_max;  // metres that E0 = 1 stands for
 in vec3 v_position;
 in vec3 v_normal;
 in float v_painted;
+in vec3 v_base_colour;
 out vec4 f_colour;
 
 void main() {
@@ -89,7 +97,9 @@ void main() {
     N_coat = peel_normal(v_position, N);
 #endif
     float F = u_gloss_scale * fresnel_dielectric(abs(dot(N_coat, V)), u_coat_ior);
-    f_colour = vec4(finite_or_zero(environment_radiance(reflect(-V, N_coat))), F * painted);
+    vec3 paint = F * environment_radiance(reflect(-V, N_coat)) + ambient_basecoat(N, V);
+    vec3 unpainted = v_base_colour * ambient_irradiance(N);
+    f_colour = vec4(finite_or_zero(mix(unpainted, paint, painted)), 1.0);
 #endif
 }
 #endif

@@ -10,12 +10,15 @@ EmbossPass B        K (E1(uv + d) - 1/2)      (its negative)     dst + src
 ColourPass          basecoat: sum_l c E max(N.L,0) R             dst x src
 ParticlesPass       (1 - a) G~ + a c g~       (flakes.py)        dst x src
 CorrectionPass      1 / G~                                       dst x src
-EnvironmentPass     Env(R_V), alpha = k_gloss F_coat(theta)      src x alpha + dst
+EnvironmentPass     k_gloss F_coat(theta) Env(R_V)               src + dst
+                    + a(theta) E_env(N) / pi   (ambient)
 ==================  ===========================================  =========================
 
 The paper blends the environment "taking into account the alpha value"; the shading equation
-(docs/architecture.md) adds the coat reflection on top of the basecoat, so the blend is
-(SRC_ALPHA, ONE), not a lerp. Every pass after the first draws the same geometry with depth
+(docs/architecture.md) adds the coat reflection on top of the basecoat, so the blend adds, not
+lerps: the shader premultiplies by alpha = k_gloss F_coat and the blend is (ONE, ONE). The same
+pass adds the ambient term (the environment's diffuse light on the basecoat, common_ambient.glsl)
+after the flake passes, as the single pass adds it, so the two modes agree. Every pass after the first draws the same geometry with depth
 test EQUAL and no depth write, so each pixel is shaded once per pass, as on the GeForce 2.
 """
 
@@ -25,7 +28,7 @@ import moderngl
 
 from .base import FrameUniforms, MeshGPU, bind_textures, frame_values, paint_values, set_uniforms
 from .features import Features
-from .resources import EnvironmentGPU, PaintGPU
+from .resources import EnvironmentGPU, PaintGPU, ambient_textures
 from .shader import ProgramCache
 from .surface import SurfacePass
 
@@ -87,16 +90,18 @@ class CorrectionPass(ParticlesPass):
 
 class EnvironmentPass(_TexturePass):
     define = "PASS_ENVIRONMENT"
-    blend = (moderngl.SRC_ALPHA, moderngl.ONE, moderngl.ZERO, moderngl.ONE)  # alpha keeps coverage
+    blend = (moderngl.ONE, moderngl.ONE, moderngl.ZERO, moderngl.ONE)  # premultiplied; alpha keeps coverage
 
     def _defines(self, features):
         defines = {self.define: True, "ENV_CUBE" if features.environment == "cube" else "ENV_SPHERE": True}
         if features.peel:
             defines["PEEL"] = True
+        if features.ambient:
+            defines["AMBIENT"] = True
         return defines
 
     def _textures(self, paint, environment, extra):
-        out = {"u_peel_normal": paint.peel_normal}
+        out = {"u_peel_normal": paint.peel_normal, **ambient_textures(paint, environment)}
         if extra.get("env_sphere") is not None:
             out["u_env_sphere"] = extra["env_sphere"]
         elif environment is not None:

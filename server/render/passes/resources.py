@@ -22,6 +22,9 @@ ANISOTROPY = 1.0
 #: 0.35 deg a texel; 32 is enough once the DOI blur spans several texels.
 ENV_CUBE_MAX = 256
 ENV_CUBE_MIN = 32
+#: Face size of the irradiance cube (the ambient term): irradiance is the map convolved with a
+#: cosine lobe 180 deg wide, so 32 texels a face (2.8 deg) interpolate it bilinearly to ~1e-4.
+IRRADIANCE_CUBE_SIZE = 32
 
 
 def _field(obj, names: tuple[str, ...], what: str):
@@ -67,6 +70,7 @@ class PaintGPU:
     peel_tile_m: float = 0.0
     peel_h_max: float = 0.0
     peel_wavelength_m: float = 0.0  # dominant orange-peel wavelength, metres (LOD)
+    albedo: moderngl.Texture | None = None  # (M, 1) RGB32F basecoat albedo a(theta_o), bake.PaintTextures.albedo
 
     @property
     def has_flakes(self) -> bool:
@@ -77,7 +81,7 @@ class PaintGPU:
         return self.peel_normal is not None
 
     def release(self) -> None:
-        for texture in (self.table, self.flake_levels, self.flake_correction, self.peel_normal, *self.peel_emboss):
+        for texture in (self.table, self.albedo, self.flake_levels, self.flake_correction, self.peel_normal, *self.peel_emboss):
             if texture is not None:
                 texture.release()
 
@@ -138,6 +142,9 @@ def upload_paint(ctx: moderngl.Context, paint_id: str, textures, flake_size_m: f
         doi_blur_rad=float(_field(coat, ("doi_blur_rad", "blur_rad", "doi_blur"), "coat")),
         flake_size_m=flake_size_m,
     )
+    albedo = getattr(textures, "albedo", None)
+    if albedo is not None:
+        gpu.albedo = _texture_2d(ctx, np.asarray(albedo, dtype=np.float32).reshape(1, -1, 3), repeat=False, mipmaps=False)
     flakes = getattr(textures, "flakes", None)
     if flakes is not None:
         gpu.flake_levels = upload_flake_levels(ctx, flakes.levels)
@@ -164,6 +171,14 @@ def upload_paint(ctx: moderngl.Context, paint_id: str, textures, flake_size_m: f
         emboss = np.asarray(peel.emboss, dtype=np.float32)
         gpu.peel_emboss = tuple(_texture_2d(ctx, emboss[i], repeat=True, mipmaps=True) for i in range(2))
     return gpu
+
+
+def ambient_textures(paint: PaintGPU, environment) -> dict:
+    """The ambient term's textures (common_ambient.glsl): the paint's albedo and the
+    environment's irradiance cube. Raises ValueError where either is missing."""
+    if environment is None or paint.albedo is None:
+        raise ValueError(f"paint {paint.paint_id!r}: the ambient term needs an environment and the paint's albedo bake")
+    return {"u_albedo": paint.albedo, "u_irradiance_cube": environment.irradiance_cube()}
 
 
 # --- environment ---------------------------------------------------------------------------
@@ -205,6 +220,7 @@ class EnvironmentGPU:
         self.environment = environment
         self.name = name
         self._cubes: dict[float, moderngl.TextureCube] = {}
+        self._irradiance: moderngl.TextureCube | None = None
 
     def cube(self, blur_rad: float) -> moderngl.TextureCube:
         # 1e-4 rad (0.006 deg) keys: paints whose blur differs by less share a texture
@@ -220,7 +236,21 @@ class EnvironmentGPU:
             self._cubes[key] = texture
         return texture
 
+    def irradiance_cube(self) -> moderngl.TextureCube:
+        """E(N) / pi per world normal N (``Environment.irradiance``, the exact cosine integral the
+        reference evaluator uses), :data:`IRRADIANCE_CUBE_SIZE` texels a face."""
+        if self._irradiance is None:
+            size = IRRADIANCE_CUBE_SIZE
+            rgb = np.asarray(self.environment.irradiance(cube_face_directions(size).reshape(-1, 3)), dtype=np.float32)
+            rgb = np.nan_to_num(np.maximum(rgb, 0.0), nan=0.0, posinf=0.0)
+            self._irradiance = self.ctx.texture_cube((size, size), 3, rgb.tobytes(), dtype="f4")
+            self._irradiance.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        return self._irradiance
+
     def release(self) -> None:
         for texture in self._cubes.values():
             texture.release()
         self._cubes.clear()
+        if self._irradiance is not None:
+            self._irradiance.release()
+            self._irradiance = None

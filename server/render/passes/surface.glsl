@@ -1,5 +1,10 @@
 // surface.glsl: the single-pass paint shader; every texture of a paint sampled at once.
 //   C = sum_l c_l E_l max(N.L_l, 0) R(theta_h, theta_d) F_flake + k_gloss F_coat(theta) Env_DOI(R_V)
+//     + a(theta) E_env(N) / pi                                            (AMBIENT)
+// Terms per light mode: every mode has the lights' basecoat term (explicit: per pixel, flakes per
+// light; vertex: per vertex; spheremap: from the baked map; flakes follow the key light in both),
+// the coat term per pixel, and with AMBIENT the ambient term per pixel (never flaked: the flake
+// factor's mean is 1). The multi-pass mode adds the ambient term in its environment pass.
 // Variants (#define):
 //   LIGHT_EXPLICIT   per pixel, every light (default)
 //   LIGHT_VERTEX     the paper's per-vertex calculation, interpolated
@@ -7,13 +12,16 @@
 //   ENV_CUBE / ENV_SPHERE  environment for the coat (none: no coat term)
 //   PEEL, FLAKES, TABLE_TA   see common_surface.glsl / common_table.glsl
 //   DISPLAY_OUT      write display sRGB instead of scene-linear (common_output.glsl)
-// Unpainted parts (painted = 0: glass, tyres, trim) are Lambertian with the mesh's base colour.
+//   AMBIENT          the environment's diffuse light on the basecoat (common_ambient.glsl)
+// Unpainted parts (painted = 0: glass, tyres, trim) are Lambertian with the mesh's base colour,
+// lit by the lights and, with AMBIENT, by the environment's irradiance.
 #include "common_math.glsl"
 #include "common_vertex.glsl"
 #include "common_table.glsl"
 #include "common_surface.glsl"
 #include "common_lights.glsl"
 #include "common_coat.glsl"
+#include "common_ambient.glsl"
 #include "common_output.glsl"
 
 #if defined VERTEX_SHADER
@@ -87,11 +95,11 @@ void main() {
     // vertex and spheremap modes cannot loop over lights here: flakes follow the key light
     basecoat *= flake_factor(flake, N, V, u_key_light);
 #endif
-    vec3 paint = basecoat;
+    vec3 paint = basecoat + ambient_basecoat(N, V);
 #if defined ENV_CUBE || defined ENV_SPHERE
     paint += coat_reflection(N_coat, V);
 #endif
-    vec3 unpainted = v_base_colour * irradiance;
+    vec3 unpainted = v_base_colour * (irradiance + ambient_irradiance(N));
     f_colour = frame_output(finite_or_zero(mix(unpainted, paint, clamp(v_painted, 0.0, 1.0))));
 }
 #endif

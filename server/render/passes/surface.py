@@ -6,7 +6,7 @@ import moderngl
 
 from .base import FrameUniforms, MeshGPU, bind_textures, frame_values, paint_values, set_uniforms
 from .features import Features
-from .resources import EnvironmentGPU, PaintGPU
+from .resources import EnvironmentGPU, PaintGPU, ambient_textures
 from .shader import ProgramCache
 
 SHADER = "surface.glsl"
@@ -46,5 +46,7 @@ class SurfacePass:
             textures["u_flake_correction"] = paint.flake_correction
         if features.peel:
             textures["u_peel_normal"] = paint.peel_normal
+        if features.ambient:
+            textures.update(ambient_textures(paint, environment))
         bind_textures(program, textures)
         mesh.draw(program, frame)
