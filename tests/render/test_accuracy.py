@@ -3,7 +3,8 @@
 Flakes and orange peel are off (lod 'no-peel': the reference has neither); the environment is
 the showroom at each paint's DOI blur. Display-referred ΔE00 over the painted pixels, both sides
 through colorimetry.display_encode in float (no 8-bit quantisation in the comparison).
-Tolerances: single-pass explicit mean <= 0.5, p95 <= 1.0 (half a JND on average);
+The ambient term is on (the product's default) on both sides; test_paths_without_ambient runs
+the lights-only comparison. Tolerances: single-pass explicit mean <= 0.5, p95 <= 1.0 (half a JND on average);
 multi-pass against single-pass mean <= 0.3; spheremap and vertex are printed and held only to a
 loose bound (mean <= 3), as their error is the point of measuring them.
 """
@@ -32,9 +33,9 @@ CAMERAS = {
 }
 
 
-def _state(paint: str, mesh: str, passes: str = "single", light_mode: str = "explicit") -> SceneState:
+def _state(paint: str, mesh: str, passes: str = "single", light_mode: str = "explicit", ambient: bool = True) -> SceneState:
     return SceneState(paints=[paint], mesh=mesh, camera=CAMERAS[mesh], viewport=Viewport(width_px=SIZE[0], height_px=SIZE[1]),
-                      passes=passes, light_mode=light_mode, lod="no-peel")
+                      passes=passes, light_mode=light_mode, lod="no-peel", ambient=ambient)
 
 
 def _display(linear: np.ndarray) -> np.ndarray:
@@ -65,6 +66,27 @@ def test_paths_against_reference(renderer, mesh, paint_id):
         approx = _display(renderer.render_linear(_state(paint_id, mesh, light_mode=light_mode), size=SIZE))
         stats = assert_delta_E(f"{mesh}-{paint_id}-{light_mode}", approx, expected, mask, mean_max=3.0)
         print(f"{mesh} {paint_id} single/{light_mode} vs reference: {stats.as_dict()}")
+
+
+@pytest.mark.parametrize("mesh", ["sphere", "car"])
+def test_paths_without_ambient(renderer, mesh):
+    """SceneState.ambient False and reference.evaluate(ambient=False): the lights-only comparison
+    keeps the single-pass and multi-pass budgets, and the merged tier (ambient baked into its map
+    when on) is darker without it."""
+    paint_id = "silver-metallic"
+    paint = renderer.paint_file(paint_id)
+    state = _state(paint_id, mesh, ambient=False)
+    gbuffer = render_gbuffer(renderer, state, size=SIZE)
+    expected = colorimetry.display_encode(reference.evaluate(
+        gbuffer.for_reference(), MeasurementModel.from_paint(paint), state.lights, eye=gbuffer.eye, paint=paint,
+        environment=environment.load_environment("showroom"), ambient=False))
+    single = _display(renderer.render_linear(state, size=SIZE))
+    assert_delta_E(f"{mesh}-{paint_id}-single-no-ambient", single, expected, gbuffer.mask, mean_max=0.5, p95_max=1.0)
+    multi = _display(renderer.render_linear(_state(paint_id, mesh, passes="multi", ambient=False), size=SIZE))
+    assert_delta_E(f"{mesh}-{paint_id}-multi-no-ambient", multi, single, gbuffer.mask, mean_max=0.3)
+    merged = [renderer.render_linear(state.model_copy(update={"lod": "merged", "ambient": a}), size=SIZE)[..., :3]
+              for a in (False, True)]
+    assert merged[1][gbuffer.mask].mean() > merged[0][gbuffer.mask].mean() * 1.1
 
 
 def test_display_frame_matches_linear_frame(renderer):
