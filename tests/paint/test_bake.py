@@ -51,7 +51,7 @@ def test_a_plain_solid_compiles_nothing_extra(tmp_path):
     tex = bake.bake_paint(_paint("test-solid", flaky=False, doi=100.0, peel=False), resolution=32, cache_dir=tmp_path)
     assert tex.flakes is None and tex.peel is None
     assert tex.features == frozenset()
-    assert set(tex.arrays()) == {"colour_table_hd", "coat"}
+    assert set(tex.arrays()) == {"colour_table_hd", "coat", "albedo"}
 
 
 def test_memory_and_disk_cache(tmp_path):

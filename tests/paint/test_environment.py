@@ -46,12 +46,15 @@ def test_showroom_looks_like_a_studio(showroom):
     L = showroom.radiance(_random_dirs(20000))
     assert np.isfinite(L).all() and L.min() > 0
     Y = L.mean(axis=-1)
-    assert 5.0 <= Y.max() <= 20.0  # softboxes
+    assert 3.0 <= Y.max() <= 6.0  # softboxes (calibrated against the lights: see below)
     assert 0.05 <= np.median(Y) <= 0.3  # walls, floor
     up = showroom.radiance(np.array([0.0, 1.0, 0.0]))  # the middle overhead strip
-    assert up.mean() > 5.0
+    assert up.mean() > 3.5
     side = showroom.radiance(np.array([1.0, 0.15, 0.0]))  # a side softbox
-    assert side.mean() > 3.0
+    assert side.mean() > 2.5
+    # a white diffuser facing up gets about what the key light gives it (cos 35 deg = 0.82), so
+    # the ambient term lights the basecoat without clipping every bonnet
+    assert 0.7 <= showroom.irradiance(np.array([0.0, 1.0, 0.0])).mean() <= 1.5
     wall = showroom.radiance(np.array([0.7, 0.6, -0.4]))
     assert 0.05 < wall.mean() < 0.3
 

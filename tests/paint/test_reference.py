@@ -86,19 +86,20 @@ def test_nan_and_zero_normals_give_no_nan():
 
 
 def test_environment_term_is_fresnel_times_radiance():
+    """The coat term alone (ambient off; tests/paint/test_ambient.py covers the ambient term)."""
     class Uniform:
         def radiance(self, directions, blur_rad=0.0):
             return np.full(np.shape(directions), 2.0)
 
     gb = sphere_gbuffer(16)
-    img = evaluate(gb, SAMPLE_ABC, [], view_direction=[0, 0, 1], environment=Uniform())
+    img = evaluate(gb, SAMPLE_ABC, [], view_direction=[0, 0, 1], environment=Uniform(), ambient=False)
     # no paint given: the truth has no coat, so no environment term
     assert np.all(img == 0)
 
     class Coated(WhiteLambert):
         coat_ior = 1.5
 
-    img = evaluate(gb, Coated(), [], view_direction=[0, 0, 1], environment=Uniform())
+    img = evaluate(gb, Coated(), [], view_direction=[0, 0, 1], environment=Uniform(), ambient=False)
     centre = img[8, 8]
     np.testing.assert_allclose(centre, 2.0 * 0.04, rtol=0.02)  # F(0) = 0.04 at the sphere's centre
 
