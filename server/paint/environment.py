@@ -434,10 +434,13 @@ def _showroom(d: np.ndarray, px_rad: float) -> np.ndarray:
     # what the key light gives it; at radiance 15 it got 3.1 and every bonnet clipped)
     strips = sum(_box(p[..., 0], x - 0.5, x + 0.5, soft) for x in (-2.2, 0.0, 2.2)) * _box(p[..., 2], -4.5, 4.5, soft)
     out += (on_ceiling * strips * 4.0)[..., None] * white
-    # side walls: tall softboxes 10 m long, 1.2..4.2 m high, radiance 3
+    # side walls: strip softboxes 8 m long, 1.8..3.0 m high, radiance 2.5. A bonnet seen from
+    # 10 deg up mirrors the side wall at 80 deg, where F_coat = 0.39: the 10 x 3 m panels of
+    # radiance 8 this preset had filled the whole bonnet's reflection at 3.1 (flat white); a 1.2 m
+    # strip shows as a band (~1.0) with the paint around it
     on_side = (t_x < np.minimum(t_y, t_z))
-    side = _box(p[..., 2], -5.0, 5.0, soft) * _box(py, 1.2, 4.2, soft)
-    out += (on_side * side * 3.0)[..., None] * white
+    side = _box(p[..., 2], -4.0, 4.0, soft) * _box(py, 1.8, 3.0, soft)
+    out += (on_side * side * 2.5)[..., None] * white
     # front and back walls: a warmer 6 m panel each, radiance 5
     on_end = (t_z < np.minimum(t_y, t_x))
     end = _box(p[..., 0], -3.0, 3.0, soft) * _box(py, 1.0, 4.0, soft)

@@ -46,14 +46,17 @@ def test_sh_and_brute_force_irradiance_match_the_closed_form():
 
 
 def test_sh_irradiance_error_on_the_showroom_is_what_the_renderer_avoids():
-    """The showroom is not band-limited (sharp softboxes): 9-term SH misses the exact irradiance by
-    several percent on downward normals, the reason the renderer samples a cube of the exact
-    integral (common_ambient.glsl). Held as measured: SH max error > 20 %, the cube's < 0.5 %."""
-    env = env_mod.showroom(512)
+    """Sharp environments are not band-limited: 9-term SH misses the exact irradiance by up to
+    18 % (showroom) and 43 % (low-sun) on downward normals (measured on a 32 x 64 normal grid),
+    the reason the renderer samples a cube of the exact integral (common_ambient.glsl). Held as
+    measured: SH max error > 10 % on both, the tabulated exact irradiance < 0.5 % off grid."""
     N = env_mod.equirect_directions(32).reshape(-1, 3)
-    exact = env_mod.brute_force_irradiance(env.equirect, N)[:, 1]
-    sh = (env_mod.sh_basis(N) @ env.irradiance_sh())[:, 1]
-    assert np.max(np.abs(sh / exact - 1.0)) > 0.2
+    for name in ("showroom", "low-sun"):
+        sharp = env_mod.builtin(name, 512)
+        exact = env_mod.brute_force_irradiance(sharp.equirect, N)[:, 1]
+        sh = (env_mod.sh_basis(N) @ sharp.irradiance_sh())[:, 1]
+        assert np.max(np.abs(sh / exact - 1.0)) > 0.1, name
+    env = env_mod.showroom(512)
     # the tabulated irradiance, bilinear between its 64-row normal grid, at points off the grid
     M = _random_dirs(500, seed=5)
     assert np.max(np.abs(env.irradiance(M)[:, 1] / env_mod.brute_force_irradiance(env.equirect, M)[:, 1] - 1.0)) < 5e-3

@@ -3,8 +3,10 @@
 //   C_ambient = a(theta) E_env(N) / pi
 // E_env(N) / pi: the environment's irradiance over the hemisphere of N divided by pi (what a white
 // diffuser facing N shows), from a small cube map holding the exact cosine integral of the map
-// (environment.Environment.irradiance; 9-term spherical harmonics were measured 2 % mean / 53 %
-// max off on the showroom's downward normals, so the cube is used). a(theta): the basecoat's
+// (environment.Environment.irradiance). 9-term spherical harmonics (Ramamoorthi & Hanrahan 2001)
+// were measured 4 % mean / 18 % max off on the showroom and 6 % / 43 % on low-sun (the worst at
+// downward normals, ringing from the bright sky), so the cube is used; it costs one fetch, as
+// the 9 SH terms cost 9 multiply-adds. a(theta): the basecoat's
 // directional-hemispherical reflectance at theta = acos(N.V), baked from the colour table less the
 // coat's Fresnel share k_gloss F_coat(theta), which the coat term already carries
 // (table.bake_albedo). No extra (1 - F) factors: the table, like the lights' term, already holds
