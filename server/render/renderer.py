@@ -189,7 +189,8 @@ class Renderer:
     meshes
         name -> ``Mesh``; default ``server.render.mesh`` (built-ins, else a file path).
     environments
-        name -> ``Environment``; default ``server.paint.environment.load_environment`` (presets or .hdr).
+        name -> ``Environment`` (``radiance(directions, blur_rad)``, ``irradiance(normals)``); default
+        ``server.paint.environment.load_environment`` (presets or .hdr).
     textures
         ``PaintFile`` -> ``PaintTextures``; default ``server.paint.bake.bake_paint``.
     environment_kind

@@ -19,6 +19,9 @@ class DarkEnvironment:
     def radiance(self, directions, blur_rad=0.0):
         return np.zeros(np.shape(directions))
 
+    def irradiance(self, normals):
+        return np.zeros(np.shape(normals))
+
 
 def test_gpu_flake_factor_matches_the_numpy_reference(gl_ctx):
     renderer = Renderer(gl_ctx, environments={"dark": DarkEnvironment()})
