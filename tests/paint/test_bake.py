@@ -44,7 +44,10 @@ def test_bundle_of_a_metallic(tmp_path):
     assert tex.coat.gloss_scale == pytest.approx(86.0 / 90.0)
     assert 0 < tex.coat.doi_blur_rad < np.radians(0.3)
     names = tex.arrays()
-    assert {"colour_table_hd", "flakes_level0", "flakes_correction", "peel_normal", "peel_emboss", "coat"} <= set(names)
+    assert {"colour_table_hd", "flakes_level0", "flakes_correction", "peel_normal", "peel_emboss", "coat", "albedo"} <= set(names)
+    # the ambient term's albedo: one RGB a row over theta_o = 0..90 deg, a basecoat share in [0, 1]
+    assert tex.albedo.shape == (64, 3) and tex.albedo.dtype == np.float32
+    assert np.all(tex.albedo >= 0.0) and np.all(tex.albedo <= 1.0) and tex.albedo[0].max() > 0.0
 
 
 def test_a_plain_solid_compiles_nothing_extra(tmp_path):
