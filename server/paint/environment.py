@@ -430,16 +430,17 @@ def _showroom(d: np.ndarray, px_rad: float) -> np.ndarray:
     base = np.where(on_floor, floor_col, np.where(on_ceiling, 0.05, (1 - cove) * 0.12 + cove * wall_col))
     out += base[..., None] * white
     # overhead: three strip softboxes along the car, 1 m wide, 9 m long, radiance 4 (calibrated
-    # against the lights: a white diffuser facing up gets E_env / pi ~ 1.1 from the room, about
+    # against the lights: a white diffuser facing up gets E_env / pi ~ 0.9 from the room, about
     # what the key light gives it; at radiance 15 it got 3.1 and every bonnet clipped)
     strips = sum(_box(p[..., 0], x - 0.5, x + 0.5, soft) for x in (-2.2, 0.0, 2.2)) * _box(p[..., 2], -4.5, 4.5, soft)
     out += (on_ceiling * strips * 4.0)[..., None] * white
-    # side walls: strip softboxes 8 m long, 1.8..3.0 m high, radiance 2.5. A bonnet seen from
-    # 10 deg up mirrors the side wall at 80 deg, where F_coat = 0.39: the 10 x 3 m panels of
-    # radiance 8 this preset had filled the whole bonnet's reflection at 3.1 (flat white); a 1.2 m
-    # strip shows as a band (~1.0) with the paint around it
+    # side walls: strip softboxes 8 m long, 3.8..4.8 m high (20-26 deg up from the car), radiance
+    # 2.5. A bonnet seen from 10-12 deg up (the default and wipe cameras) mirrors the side wall at
+    # that elevation and 80 deg incidence, where F_coat = 0.39: the 10 x 3 m panels of radiance 8
+    # (1.2..4.2 m) this preset had filled the whole reflection at 3.1 (flat white bonnets); up here
+    # the bonnet mirrors the grey wall and the strip shows where the bonnet curves toward the camera
     on_side = (t_x < np.minimum(t_y, t_z))
-    side = _box(p[..., 2], -4.0, 4.0, soft) * _box(py, 1.8, 3.0, soft)
+    side = _box(p[..., 2], -4.0, 4.0, soft) * _box(py, 3.8, 4.8, soft)
     out += (on_side * side * 2.5)[..., None] * white
     # front and back walls: a warmer 6 m panel each, radiance 5
     on_end = (t_z < np.minimum(t_y, t_x))

@@ -47,7 +47,7 @@ def test_sh_and_brute_force_irradiance_match_the_closed_form():
 
 def test_sh_irradiance_error_on_the_showroom_is_what_the_renderer_avoids():
     """Sharp environments are not band-limited: 9-term SH misses the exact irradiance by up to
-    18 % (showroom) and 43 % (low-sun) on downward normals (measured on a 32 x 64 normal grid),
+    15 % (showroom) and 43 % (low-sun) on downward normals (measured on a 32 x 64 normal grid),
     the reason the renderer samples a cube of the exact integral (common_ambient.glsl). Held as
     measured: SH max error > 10 % on both, the tabulated exact irradiance < 0.5 % off grid."""
     N = env_mod.equirect_directions(32).reshape(-1, 3)

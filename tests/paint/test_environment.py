@@ -50,7 +50,7 @@ def test_showroom_looks_like_a_studio(showroom):
     assert 0.05 <= np.median(Y) <= 0.3  # walls, floor
     up = showroom.radiance(np.array([0.0, 1.0, 0.0]))  # the middle overhead strip
     assert up.mean() > 3.5
-    side = showroom.radiance(np.array([1.0, 0.15, 0.0]))  # a side softbox
+    side = showroom.radiance(np.array([1.0, 0.40, 0.0]))  # a side softbox, 22 deg up
     assert side.mean() > 2.5
     # a white diffuser facing up gets about what the key light gives it (cos 35 deg = 0.82), so
     # the ambient term lights the basecoat without clipping every bonnet

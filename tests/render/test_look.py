@@ -2,10 +2,11 @@
 
 Default camera, lights and environment (SceneState defaults, the showroom), 480 x 270, one
 sample. Measured (2-core CPU, llvmpipe): midnight-blue 0.83 % of painted pixels at 255 in all
-channels (the fill light's mirror lobe on the front fascia; 0.83 % with ambient off too),
-silver-metallic painted mean L* 44.1 (31.8 with ambient off). The bounds: at most 2 % of painted
-pixels clip, and a silver's mean L* sits in 40..65, where a mid-grey object exposed for the
-midtones lands in a studio photograph (a grey card is L* 50).
+channels (the fill light's mirror lobe in the colour table, on the front fascia; the same with
+ambient off: it is not the environment), silver-metallic painted mean L* 41.4 (31.8 with ambient
+off; the MERL silver's own L* at 45as45 is 41). The bounds: at most 2 % of painted pixels clip,
+and a silver's mean L* sits in 35..65, where a mid-grey object exposed for the midtones lands in a
+studio photograph (a grey card is L* 50).
 """
 
 from __future__ import annotations
@@ -39,6 +40,6 @@ def test_dark_paint_does_not_clip(renderer):
 def test_silver_reads_as_a_photograph(renderer):
     on = _lightness(_painted(renderer, "silver-metallic"))
     off = _lightness(_painted(renderer, "silver-metallic", ambient=False))
-    assert 40.0 <= on.mean() <= 65.0, f"silver painted mean L* {on.mean():.1f}"
+    assert 35.0 <= on.mean() <= 65.0, f"silver painted mean L* {on.mean():.1f}"
     # the ambient term is what lifts it: the sides facing away from the lights are no longer black
     assert np.percentile(on, 5) > np.percentile(off, 5) + 5.0

@@ -4,7 +4,7 @@
 // E_env(N) / pi: the environment's irradiance over the hemisphere of N divided by pi (what a white
 // diffuser facing N shows), from a small cube map holding the exact cosine integral of the map
 // (environment.Environment.irradiance). 9-term spherical harmonics (Ramamoorthi & Hanrahan 2001)
-// were measured 4 % mean / 18 % max off on the showroom and 6 % / 43 % on low-sun (the worst at
+// were measured 4 % mean / 15 % max off on the showroom and 6 % / 43 % on low-sun (the worst at
 // downward normals, ringing from the bright sky), so the cube is used; it costs one fetch, as
 // the 9 SH terms cost 9 multiply-adds. a(theta): the basecoat's
 // directional-hemispherical reflectance at theta = acos(N.V), baked from the colour table less the
