@@ -31,7 +31,9 @@ class Features:
     #: write display sRGB straight to the 8-bit target (the display pass folded in; single pass,
     #: single sample, no linear read-back wanted)
     display_out: bool = False
-    #: the environment's diffuse light on the basecoat (common_ambient.glsl); scene.SceneState.ambient
+    #: the environment's diffuse light on the basecoat (common_ambient.glsl); scene.SceneState.ambient.
+    #: Only with an environment (see :attr:`has_ambient`): the multi-pass mode adds it in its
+    #: environment pass, so "no environment" means no ambient term in every mode alike.
     ambient: bool = False
 
     def __post_init__(self):
@@ -51,6 +53,11 @@ class Features:
             out["TABLE_TA"] = True
         if self.display_out:
             out["DISPLAY_OUT"] = True
-        if self.ambient:
+        if self.has_ambient:
             out["AMBIENT"] = True
         return out
+
+    @property
+    def has_ambient(self) -> bool:
+        """Whether the draw adds the ambient term: asked for, and an environment to light it."""
+        return self.ambient and self.environment != "none"

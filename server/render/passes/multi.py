@@ -96,7 +96,7 @@ class EnvironmentPass(_TexturePass):
         defines = {self.define: True, "ENV_CUBE" if features.environment == "cube" else "ENV_SPHERE": True}
         if features.peel:
             defines["PEEL"] = True
-        if features.ambient:
+        if features.has_ambient:
             defines["AMBIENT"] = True
         return defines
 

@@ -46,7 +46,7 @@ class SurfacePass:
             textures["u_flake_correction"] = paint.flake_correction
         if features.peel:
             textures["u_peel_normal"] = paint.peel_normal
-        if features.ambient:
+        if features.has_ambient:
             textures.update(ambient_textures(paint, environment))
         bind_textures(program, textures)
         mesh.draw(program, frame)
