@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import hashlib
 import io
+import secrets
 import threading
 from collections import OrderedDict
 
@@ -17,6 +18,10 @@ from server.scene import Camera, SceneState, Viewport
 
 #: Swatches kept in memory; a 128 px PNG is ~20 kB, so 512 of them stay near 10 MB.
 CACHE_ENTRIES = 512
+#: Part of every ETag: a swatch depends on the renderer's code (shaders, environment presets,
+#: bake) as well as on the paint, and code changes only across a restart, so a browser's cached
+#: swatch is revalidated once per server process and never outlives the code that drew it.
+RENDER_EPOCH = secrets.token_hex(4)
 #: The built-in sphere has radius 0.5 m centred at (0, 0.5, 0); at 35 deg fov it fills the
 #: frame at 0.5 / sin(17.5 deg) = 1.66 m, so 1.9 m leaves a margin of background round it.
 SWATCH_CAMERA = Camera(azimuth_deg=20.0, elevation_deg=20.0, distance_m=1.9, target_m=(0.0, 0.5, 0.0), fov_deg=35.0)
@@ -51,7 +56,7 @@ class SwatchCache:
     async def get(self, paint: PaintFile) -> tuple[bytes, str]:
         """(PNG bytes, ETag) of the swatch of ``paint``."""
         key = self.key(paint, self.size_px)
-        etag = f'"{key[0][:32]}-{key[1]}"'
+        etag = f'"{key[0][:32]}-{key[1]}-{RENDER_EPOCH}"'
         with self._lock:
             if key in self._cache:
                 self._cache.move_to_end(key)

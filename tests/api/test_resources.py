@@ -29,6 +29,17 @@ def test_swatch_is_a_rendered_png_and_cached(client):
     assert client.get("/api/paints/nope/swatch.png").status_code == 404
 
 
+def test_swatch_etag_does_not_outlive_the_server_that_drew_it(client, monkeypatch):
+    """A swatch depends on the renderer's code as well as on the paint: an ETag a browser kept
+    from an earlier server process (other code, perhaps other shading) is not honoured."""
+    from server.api import swatches
+
+    first = client.get("/api/paints/test-red/swatch.png")
+    monkeypatch.setattr(swatches, "RENDER_EPOCH", "restarted")
+    again = client.get("/api/paints/test-red/swatch.png", headers={"If-None-Match": first.headers["etag"]})
+    assert again.status_code == 200 and again.headers["etag"] != first.headers["etag"]
+
+
 def test_flop_and_compare(client):
     flop = client.get("/api/paints/test-red/flop").json()
     names = [g["name"] for g in flop["geometries"]]
