@@ -121,10 +121,10 @@ def paint_lookup(catalog: dict) -> Callable[[str], PaintFile]:
     return lambda pid: HARD[pid] if pid in HARD else catalog[pid]
 
 
-#: Cases whose frames hold features smaller than a pixel (flake glints resolved at close range
-#: or fov 1 deg; a mirror coat with L* 400 in a 1.5 deg lobe; 64 narrow highlights): their
-#: per-pixel step is aliasing, so they are held to the bound on 3 x 3 local means.
-SUBPIXEL = {"L* 400 specular", "inside the car", "fov 1 deg", "64 lights"}
+#: Cases whose frames hold features smaller than a pixel (flake glints at fov 1 deg; a mirror
+#: coat with L* 400 in a 1.5 deg lobe; 64 narrow highlights): their per-pixel step is aliasing,
+#: so they are held to the bound on 3 x 3 local means.
+SUBPIXEL = {"L* 400 specular", "fov 1 deg", "64 lights"}
 CAR = {"distance_m": 6.5, "target_m": (0.0, 0.6, 0.0), "azimuth_deg": 35.0, "elevation_deg": 12.0}
 PANEL = {"distance_m": 2.0, "target_m": (0.0, 0.6, 0.0), "elevation_deg": 0.0}
 SPHERE = {"distance_m": 2.4, "target_m": (0, 0.5, 0)}
@@ -151,19 +151,17 @@ CASES = {
     "64 lights": ("candy-red", "car", CAR, {"lights": LIGHTS_64}),
     "lights below the horizon": ("red-solid", "car", CAR, {"lights": [Light(azimuth_deg=30.0, elevation_deg=-20.0)]}),
 }
-#: Cases where the paint is (nearly) out of sight: the car at 1e6 m is below a pixel, at fov
-#: 170 deg a few pixels; they check finiteness and the background, not the paint.
-NO_PAINT_IN_VIEW = {"1e6 m", "fov 170 deg"}
+#: Cases where no paint is in sight: the car at 1e6 m is below a pixel, at fov 170 deg a few
+#: pixels; from inside the car every panel shows its unpainted inner side (back faces,
+#: common_surface.glsl INNER_SIDE_ALBEDO). They check finiteness, the background and the inner
+#: sides, not the paint.
+NO_PAINT_IN_VIEW = {"1e6 m", "fov 170 deg", "inside the car"}
 #: Cases that break the bound today, with the cause found by measuring (docs/results/hardcases.md).
-OPEN = {
-    "inside the car": (
-        "shading aliasing, not a numerical fault: from inside, the worst pixels (3x3 means up to ΔE00 ~25) lie on the "
-        "wheel-well walls, well ceilings and arch lips (ring samples 9-12 and 17-21 of the body section), where a pixel "
-        "spans 1.5 cm and the normal turns 10-60 deg from one pixel to the next; the reflected ray turns twice that, more "
-        "than the 12-14 deg of a showroom softbox strip, so the point-sampled coat reflection switches a pixel between "
-        "~0.02 and ~1.3 (scene-linear) on the dark inner walls. Frames are finite, depth is continuous (no z-fighting; "
-        "near plane 1 cm). Needs specular antialiasing (the environment filtered over the pixel's footprint of R)"),
-}
+#: (Inside the car was one, at ΔE00 59 per pixel, while back faces were shaded as mirror-coated
+#: paint with the normal flipped: on the wheel wells' tight inner radii the normal turned 10-60
+#: deg a pixel and the point-sampled coat reflection switched pixels whole. A panel's inner side
+#: is now matte and unpainted, and the case holds per pixel.)
+OPEN: dict[str, str] = {}
 
 
 def case_state(name: str, viewport: Viewport = SMALL) -> SceneState:

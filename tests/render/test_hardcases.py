@@ -279,3 +279,27 @@ def test_exposure_extremes(renderer):
         state = SceneState(paints=["white-pearl"], viewport=NARROW, exposure_ev=ev)
         frame = renderer.render(state, quality="interactive")
         assert frame.shape == (36, 48, 3)
+
+
+@pytest.mark.parametrize("passes, light_mode, lod", [*[(p, m, "auto") for p, m in MODES], ("single", "explicit", "merged")])
+def test_a_panel_seen_from_behind_shows_its_unpainted_inner_side(hr, passes, light_mode, lod):
+    """A back face of a painted part is the panel's inner side (common_surface.glsl): matte and
+    unpainted, so a red and a blue panel look the same from behind in every pass and tier, the
+    side is dark (no paint colour, no mirror-coat reflection of the softboxes), and the G-buffer
+    counts no paint (the reference evaluator skips it)."""
+    from server.render.gbuffer import render_gbuffer
+
+    def behind(paint_id, azimuth_deg=200.0):
+        return SceneState(paints=[paint_id], mesh="panel", passes=passes, light_mode=light_mode, lod=lod,
+                          camera={"distance_m": 1.2, "target_m": (0.0, 0.6, 0.0), "azimuth_deg": azimuth_deg,
+                                  "elevation_deg": 10.0}, viewport=SMALL)
+
+    red, blue = (hr.render_linear(behind(p))[..., :3] for p in ("red-solid", "blue-metallic"))
+    g = render_gbuffer(hr, behind("red-solid"))
+    assert g.coverage.sum() > 2000 and not g.mask.any()
+    front = hr.render_linear(behind("red-solid", azimuth_deg=20.0))[..., :3]
+    covered = g.coverage
+    assert np.array_equal(red[covered], blue[covered]), "the inner side does not depend on the paint"
+    luminance = red[covered] @ np.array([0.2126, 0.7152, 0.0722])
+    assert luminance.max() < 0.1 < front.max(), (luminance.max(), front.max())
+    assert luminance.std() < 0.2 * luminance.mean() + 1e-4, "matte: no softbox mirrored in it"

@@ -8,6 +8,22 @@
 #ifndef COMMON_SURFACE
 #define COMMON_SURFACE
 
+// The far side of a painted panel (a back face: the camera inside the body, or a panel seen
+// through an opening) carries no basecoat and no clearcoat in this model: it is drawn as an
+// unpainted part of this matte, dark albedo (linear; the black of wheel-arch liners and cabin
+// trim, which hide a real body's inner sides). A mirror coat seen from inside, with normals that
+// turn tens of degrees a pixel on tight inner radii, would only alias; the reference evaluator
+// and the G-buffer count these pixels as unpainted (gbuffer.glsl).
+const vec3 INNER_SIDE_ALBEDO = vec3(0.04);
+
+#if defined FRAGMENT_SHADER
+// (paint weight, base colour) of a fragment: a back face of a painted part is its inner side.
+float fragment_painted(float painted) { return gl_FrontFacing ? clamp(painted, 0.0, 1.0) : 0.0; }
+vec3 fragment_base_colour(vec3 base_colour, float painted) {
+    return gl_FrontFacing ? base_colour : mix(base_colour, INNER_SIDE_ALBEDO, clamp(painted, 0.0, 1.0));
+}
+#endif
+
 int dominant_axis(vec3 N) {
     vec3 a = abs(N);
     if (a.x >= a.y && a.x >= a.z) return 0;

@@ -1,9 +1,11 @@
 // gbuffer.glsl: world position, the shading normal and the paint mask of each pixel, into float
 // targets, so the reference evaluator shades exactly the pixels the renderer shaded.
 // The normal is the one surface.glsl shades with: interpolated, normalised with the same
-// fallback, flipped on back faces.
+// fallback, flipped on back faces; a back face is not paint (the panel's inner side,
+// common_surface.glsl).
 #include "common_math.glsl"
 #include "common_vertex.glsl"
+#include "common_surface.glsl"
 
 #if defined VERTEX_SHADER
 out vec3 v_position;
@@ -29,6 +31,6 @@ void main() {
     vec3 N = safe_normalize(v_normal, V);
     if (!gl_FrontFacing) N = -N;
     f_position = vec4(v_position, 1.0);
-    f_normal = vec4(N, clamp(v_painted, 0.0, 1.0));
+    f_normal = vec4(N, fragment_painted(v_painted));
 }
 #endif

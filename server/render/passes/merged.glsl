@@ -5,6 +5,7 @@
 #include "common_math.glsl"
 #include "common_vertex.glsl"
 #include "common_coat.glsl"
+#include "common_surface.glsl"
 #include "common_output.glsl"
 
 #if defined VERTEX_SHADER
@@ -28,7 +29,7 @@ in vec3 v_base_colour;
 out vec4 f_colour;
 void main() {
     vec4 baked = texture(u_merged, sphere_map_coord(safe_normalize(v_reflect_eye, vec3(0.0, 0.0, 1.0))));
-    vec3 unpainted = v_base_colour * baked.a;
-    f_colour = frame_output(finite_or_zero(mix(unpainted, baked.rgb, clamp(v_painted, 0.0, 1.0))));
+    vec3 unpainted = fragment_base_colour(v_base_colour, v_painted) * baked.a;
+    f_colour = frame_output(finite_or_zero(mix(unpainted, baked.rgb, fragment_painted(v_painted))));
 }
 #endif

@@ -13,8 +13,9 @@
 // Particles x correction = 1 - a + a c g~ / G~ = F_flake of flakes.py, exactly; the particles
 // pass carries the binder share (1 - a) G~ so that the product needs no division by blending.
 // Flakes and the emboss follow the key light (the paper's single-light construction).
-// Unpainted parts output the identity of each blend (1 for multiply, 0 for add), except the
-// environment pass, which adds their ambient light (base colour x E_env / pi), as surface.glsl.
+// Unpainted parts, and the inner side of painted ones (back faces, common_surface.glsl), output
+// the identity of each blend (1 for multiply, 0 for add), except the environment pass, which adds
+// their ambient light (base colour x E_env / pi), as surface.glsl.
 // The environment pass carries all of the environment's light: the coat reflection, weighted by
 // k_gloss F_coat (premultiplied: the paper's alpha blend with the product done in the shader), and
 // the ambient basecoat term, added after the flake passes as the single pass adds it (unflaked).
@@ -56,7 +57,7 @@ void main() {
     vec3 V = safe_normalize(u_eye - v_position, vec3(0.0, 0.0, 1.0));
     vec3 N = safe_normalize(v_normal, V);
     if (!gl_FrontFacing) N = -N;
-    float painted = clamp(v_painted, 0.0, 1.0);
+    float painted = fragment_painted(v_painted);
 #if defined FLAKES
     Flake flake = flake_sample(v_position, N);
 #endif
@@ -98,7 +99,7 @@ void main() {
 #endif
     float F = u_gloss_scale * fresnel_dielectric(abs(dot(N_coat, V)), u_coat_ior);
     vec3 paint = F * environment_radiance(reflect(-V, N_coat)) + ambient_basecoat(N, V);
-    vec3 unpainted = v_base_colour * ambient_irradiance(N);
+    vec3 unpainted = fragment_base_colour(v_base_colour, v_painted) * ambient_irradiance(N);
     f_colour = vec4(finite_or_zero(mix(unpainted, paint, painted)), 1.0);
 #endif
 }

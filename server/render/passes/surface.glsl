@@ -14,7 +14,8 @@
 //   DISPLAY_OUT      write display sRGB instead of scene-linear (common_output.glsl)
 //   AMBIENT          the environment's diffuse light on the basecoat (common_ambient.glsl)
 // Unpainted parts (painted = 0: glass, tyres, trim) are Lambertian with the mesh's base colour,
-// lit by the lights and, with AMBIENT, by the environment's irradiance.
+// lit by the lights and, with AMBIENT, by the environment's irradiance; so is the inner side of a
+// painted panel (a back face, common_surface.glsl: INNER_SIDE_ALBEDO).
 #include "common_math.glsl"
 #include "common_vertex.glsl"
 #include "common_table.glsl"
@@ -64,8 +65,10 @@ out vec4 f_colour;
 void main() {
     vec3 V = safe_normalize(u_eye - v_position, vec3(0.0, 0.0, 1.0));
     vec3 N = safe_normalize(v_normal, V);
-    // a back face seen from behind (camera inside the car) shades as its front side
+    // a back face (camera inside the car) is lit on its own side, as the panel's unpainted inner side
     if (!gl_FrontFacing) N = -N;
+    float painted = fragment_painted(v_painted);
+    vec3 base_colour = fragment_base_colour(v_base_colour, v_painted);
     vec3 N_coat = N;
 #if defined PEEL
     N_coat = peel_normal(v_position, N);
@@ -99,7 +102,7 @@ void main() {
 #if defined ENV_CUBE || defined ENV_SPHERE
     paint += coat_reflection(N_coat, V);
 #endif
-    vec3 unpainted = v_base_colour * (irradiance + ambient_irradiance(N));
-    f_colour = frame_output(finite_or_zero(mix(unpainted, paint, clamp(v_painted, 0.0, 1.0))));
+    vec3 unpainted = base_colour * (irradiance + ambient_irradiance(N));
+    f_colour = frame_output(finite_or_zero(mix(unpainted, paint, painted)));
 }
 #endif
