@@ -2,10 +2,12 @@
 
 A road of 30-100 cars at 5-300 m in mixed paints (server/render/traffic.py), drawn through the
 renderer's passes one draw a car; frame rate (median of repeated frames, render + display +
-readback, the variants timed round-robin) with LOD automatic (shading tier and clustered geometry per car), automatic shading on
-full geometry, all full, and all merged; ΔE00 of automatic against all full over the whole image
-and over the pixels that show a car. Target (issue 6): automatic >= 3x the all-full rate at mean
-ΔE00 <= 1.0.
+readback, the variants timed round-robin) with LOD automatic (shading tier and quadric-simplified
+geometry level per car), automatic shading on full geometry, automatic without frustum culling,
+all full and all merged; ΔE00 of automatic against all full over the whole image and over the
+pixels that show a car; the geometric error threshold swept (timed at the frame size, ΔE00 also
+at ``--error-sizes``); the LOD chain of the car (triangles, measured error, build time). Target
+(issue 6): automatic >= 3x the all-full rate at mean ΔE00 <= 1.0.
 """
 
 from __future__ import annotations
@@ -18,9 +20,10 @@ import numpy as np
 from server.bench import common
 
 NAME = "traffic"
-#: (label, shading lod, geometry)
-MODES = (("auto", "auto", "auto"), ("auto shading, full geometry", "auto", "full"), ("all full", "full", "full"),
-         ("all merged", "merged", "auto"))
+#: (label, shading lod, geometry, frustum culling)
+MODES = (("auto", "auto", "auto", True), ("auto shading, full geometry", "auto", "full", True),
+         ("auto, no frustum culling", "auto", "auto", False), ("all full", "full", "full", True),
+         ("all merged", "merged", "auto", True))
 
 
 def add_parser(subparsers) -> None:
@@ -29,8 +32,10 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--size", default="1280x720", help="frame WIDTHxHEIGHT")
     parser.add_argument("--repeats", type=int, default=5, help="frames timed per mode (median)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--cluster-px", type=float, nargs="*", default=[0.5, 2.0],
-                        help="also time automatic LOD with these clustering cell limits (pixels)")
+    parser.add_argument("--error-px", type=float, nargs="*", default=[0.5, 2.0, 4.0],
+                        help="also time automatic LOD with these geometric error limits (pixels)")
+    parser.add_argument("--error-sizes", nargs="*", default=["640x360"],
+                        help="frame sizes where the sweep's ΔE00 is measured as well (not timed)")
     parser.set_defaults(handler=run)
 
 
@@ -57,102 +62,126 @@ def interleaved_times(variants, draw, repeats: int) -> dict:
     return out
 
 
-def _plot(image: np.ndarray, path) -> None:
-    from PIL import Image
+def _size(text: str) -> tuple[int, int]:
+    width, height = (int(v) for v in text.lower().split("x"))
+    return width, height
 
-    Image.fromarray(image).save(path)
+
+def _errors(traffic, size, max_px: float) -> dict:
+    """ΔE00 of automatic LOD at ``max_px`` against all full at ``size``: image and car pixels."""
+    traffic.max_error_px = max_px
+    full_linear = traffic.render_linear(size, "full", "full")
+    auto_linear = traffic.render_linear(size, "auto", "auto")
+    full, auto = common.display(full_linear), common.display(auto_linear)
+    cars = (full_linear[..., 3] > 0.5) | (auto_linear[..., 3] > 0.5)
+    return {"image": common.delta_E_stats(auto, full, np.ones(cars.shape, bool)),
+            "car_pixels": common.delta_E_stats(auto, full, cars)}
 
 
 def run(args: argparse.Namespace) -> int:
     from server.render.context import create_context
     from server.render.renderer import Renderer
-    from server.render.traffic import CLUSTER_CELLS_M, CLUSTER_MAX_PX, TrafficRenderer, build_traffic
+    from server.render.traffic import GEOMETRY_MAX_ERROR_PX, TrafficRenderer, build_traffic
 
-    width, height = (int(v) for v in args.size.lower().split("x"))
-    size = (width, height)
+    size = _size(args.size)
     ctx = create_context()
     renderer = Renderer(ctx)
     scene = build_traffic(args.cars, seed=args.seed)
-    sweep: list[dict] = []
     traffic = TrafficRenderer(renderer, scene)
     info = common.machine(ctx)
-    print(f"machine: {common.machine_line(info)}; {len(scene.cars)} cars, {width}x{height}", flush=True)
-    # every timed variant: (label, lod, geometry, clustering limit px)
-    variants = [(label, lod_mode, geometry, CLUSTER_MAX_PX) for label, lod_mode, geometry in MODES]
-    variants += [(f"auto, cells <= {px:g} px", "auto", "auto", px) for px in args.cluster_px if px != CLUSTER_MAX_PX]
+    print(f"machine: {common.machine_line(info)}; {len(scene.cars)} cars, {size[0]}x{size[1]}", flush=True)
+    levels = traffic.chain.build_all()
+    chain = {"build_s": round(traffic.chain.build_s, 2),
+             "levels": [{"triangles": lv.triangles, "error_mm": round(lv.error_m * 1000.0, 3)} for lv in levels]}
+    print(f"LOD chain of the car, built in {chain['build_s']} s: "
+          + ", ".join(f"{lv['triangles']} tri / {lv['error_mm']} mm" for lv in chain["levels"]), flush=True)
+    # every timed variant: (label, lod, geometry, culling, error limit px)
+    variants = [(label, lod_mode, geometry, cull, GEOMETRY_MAX_ERROR_PX) for label, lod_mode, geometry, cull in MODES]
+    variants += [(f"auto, error <= {px:g} px", "auto", "auto", True, px) for px in args.error_px if px != GEOMETRY_MAX_ERROR_PX]
 
     def draw(variant):
-        traffic.max_cell_px = variant[3]
+        traffic.cull_outside, traffic.max_error_px = variant[3], variant[4]
         return traffic.render(size, variant[1], variant[2])
 
     times = interleaved_times(variants, draw, args.repeats)
-    rows, sweep = [], []
+    rows = []
     for variant in variants:
-        label, lod_mode, geometry, max_px = variant
+        label, lod_mode, geometry, cull, max_px = variant
         draw(variant)
-        result = times[label]
-        meta = {"triangles": traffic.last_triangles, "tiers": dict(Counter(traffic.last_tiers)),
-                "cells_m": {str(k): v for k, v in Counter(traffic.last_cells).items()}}
-        if label.startswith("auto, cells"):
-            sweep.append({"max_cell_px": max_px, **result, **meta, "image": traffic.render_linear(size, "auto", "auto")})
-        else:
-            rows.append({"mode": label, "lod": lod_mode, "geometry": geometry, **result, **meta})
-        print(f"{label:<30} {result['fps']:6.2f} fps {result['ms_median']:8.1f} ms  {meta['triangles']:>9} triangles  "
-              f"{meta['tiers']}", flush=True)
-    traffic.max_cell_px = CLUSTER_MAX_PX
-    full_linear = traffic.render_linear(size, "full", "full")
-    full, full_cars = common.display(full_linear), full_linear[..., 3] > 0.5
+        rows.append({"mode": label, "lod": lod_mode, "geometry": geometry, "frustum_culling": cull, "max_error_px": max_px,
+                     **times[label], "triangles": traffic.last_triangles, "culled": traffic.last_culled,
+                     "tiers": dict(Counter(traffic.last_tiers)),
+                     "levels": {str(k): v for k, v in sorted(Counter(traffic.last_levels).items())}})
+        print(f"{label:<30} {times[label]['fps']:6.2f} fps {times[label]['ms_median']:8.1f} ms  {traffic.last_triangles:>9} "
+              f"triangles  culled {traffic.last_culled}  {rows[-1]['tiers']}  levels {rows[-1]['levels']}", flush=True)
+    traffic.cull_outside = True
+    fps = {r["mode"]: r["fps"] for r in rows}
     errors = {}
-    for label, lod_mode, geometry in MODES:
-        if lod_mode == "full":
+    for label, lod_mode, geometry, _ in MODES:
+        if lod_mode == "full" and geometry == "full":
             continue
+        traffic.max_error_px = GEOMETRY_MAX_ERROR_PX
+        full_linear = traffic.render_linear(size, "full", "full")
         linear = traffic.render_linear(size, lod_mode, geometry)
-        image = common.display(linear)
-        cars = linear[..., 3] > 0.5
+        full, image = common.display(full_linear), common.display(linear)
+        cars = (full_linear[..., 3] > 0.5) | (linear[..., 3] > 0.5)
         errors[label] = {"image": common.delta_E_stats(image, full, np.ones(cars.shape, bool)),
                          "car_pixels": common.delta_E_stats(image, full, cars)}
         print(f"ΔE00 {label} vs all full: image {errors[label]['image']}, car pixels {errors[label]['car_pixels']}", flush=True)
-    fps = {r["mode"]: r["fps"] for r in rows}
-    for row in sweep:
-        image = common.display(row.pop("image"))
-        row["speedup"] = round(row["fps"] / fps["all full"], 2)
-        row["image_dE"] = common.delta_E_stats(image, full, np.ones(image.shape[:2], bool))
-        row["car_pixels_dE"] = common.delta_E_stats(image, full, full_cars)
-        print(f"auto, cells <= {row['max_cell_px']} px: {row['speedup']}x all full, ΔE00 {row['image_dE']}", flush=True)
+    sweep = []
+    for px in sorted({GEOMETRY_MAX_ERROR_PX, *args.error_px}):
+        label = "auto" if px == GEOMETRY_MAX_ERROR_PX else f"auto, error <= {px:g} px"
+        row = {"max_error_px": px, "fps": fps[label], "speedup": round(fps[label] / fps["all full"], 2),
+               "triangles": next(r["triangles"] for r in rows if r["mode"] == label),
+               "dE": {args.size: _errors(traffic, size, px), **{s: _errors(traffic, _size(s), px) for s in args.error_sizes}}}
+        sweep.append(row)
+        print(f"error <= {px:g} px: {row['speedup']}x all full, ΔE00 "
+              + "; ".join(f"{s}: image {e['image']['mean']}, car pixels {e['car_pixels']['mean']}" for s, e in row["dE"].items()),
+              flush=True)
+    traffic.max_error_px = GEOMETRY_MAX_ERROR_PX
     speedup = fps["auto"] / fps["all full"]
     target = {"speedup": round(speedup, 2), "speedup_min": 3.0, "mean_dE_image": errors["auto"]["image"]["mean"],
               "mean_dE_max": 1.0, "met": bool(speedup >= 3.0 and errors["auto"]["image"]["mean"] <= 1.0)}
     print(f"target: auto {speedup:.2f}x all full (>= 3), mean ΔE00 {target['mean_dE_image']} (<= 1.0): "
           f"{'met' if target['met'] else 'MISSED'}", flush=True)
-    _plot(traffic.render(size, "auto", "auto"), common.DOCS / "traffic.png")
-    command = f"python -m server bench traffic --cars {args.cars} --size {args.size} --repeats {args.repeats}"
+    from PIL import Image
+
+    Image.fromarray(traffic.render(size, "auto", "auto")).save(common.DOCS / "traffic.png")
+    command = (f"python -m server bench traffic --cars {args.cars} --size {args.size} --repeats {args.repeats}"
+               + (f" --seed {args.seed}" if args.seed else ""))
     info["load_average_1min_end"] = common.machine()["load_average_1min"]
     payload = {"machine": info, "command": command, "cars": len(scene.cars), "size": args.size,
-               "cluster_cells_m": list(CLUSTER_CELLS_M), "cluster_max_px": CLUSTER_MAX_PX,
-               "distances_m": [round(c.position_m[2], 1) for c in scene.cars], "rows": rows, "errors": errors, "cluster_px_sweep": sweep,
-               "target": target}
+               "geometry_max_error_px": GEOMETRY_MAX_ERROR_PX, "lod_chain": chain,
+               "distances_m": [round(c.position_m[2], 1) for c in scene.cars], "rows": rows, "errors": errors,
+               "error_px_sweep": sweep, "target": target}
     print("wrote", common.write_json(NAME, payload))
     table = common.markdown_table(
-        ["mode", "fps", "ms", "triangles", "tiers", "ΔE00 vs all full, image mean / p95", "car pixels mean / p95"],
-        [[r["mode"], r["fps"], r["ms_median"], r["triangles"], ", ".join(f"{k} {v}" for k, v in r["tiers"].items()),
+        ["mode", "fps", "ms", "triangles", "culled", "tiers", "chain levels (level: cars)",
+         "ΔE00 vs all full, image mean / p95", "car pixels mean / p95"],
+        [[r["mode"], r["fps"], r["ms_median"], r["triangles"], r["culled"], ", ".join(f"{k} {v}" for k, v in r["tiers"].items()),
+          ", ".join(f"{k}: {v}" for k, v in r["levels"].items()),
           "-" if r["mode"] not in errors else f"{errors[r['mode']]['image']['mean']} / {errors[r['mode']]['image']['p95']}",
           "-" if r["mode"] not in errors else f"{errors[r['mode']]['car_pixels']['mean']} / {errors[r['mode']]['car_pixels']['p95']}"]
          for r in rows])
+    sizes = [args.size, *args.error_sizes]
     md = "\n".join([
         "# Traffic (the paper's sec. 3.4)", "",
-        f"{len(scene.cars)} cars at 5-300 m, {args.size}; {common.machine_line(info)}; medians of {args.repeats} frames. "
-        f"Command: `{command}`.", "", table, "",
+        f"{len(scene.cars)} cars at 5-300 m, {args.size}; {common.machine_line(info)}; medians of {max(3, args.repeats)} frames "
+        f"timed round-robin. Command: `{command}`.", "", table, "",
         f"Target: automatic >= 3x all full at mean ΔE00 <= 1.0: speed-up {speedup:.2f}x, mean ΔE00 "
         f"{target['mean_dE_image']} -> {'met' if target['met'] else 'missed'}.", "",
-        f"Clustering cell limit (pixels a cell may span; default {CLUSTER_MAX_PX}):", "",
-        common.markdown_table(["max cell px", "fps", "speed-up vs all full", "triangles", "ΔE00 image mean / p95 / max",
-                               "car pixels mean / p95"],
-                              [[CLUSTER_MAX_PX, fps["auto"], round(speedup, 2), rows[0]["triangles"],
-                                f"{errors['auto']['image']['mean']} / {errors['auto']['image']['p95']} / {errors['auto']['image']['max']}",
-                                f"{errors['auto']['car_pixels']['mean']} / {errors['auto']['car_pixels']['p95']}"]]
-                              + [[s["max_cell_px"], s["fps"], s["speedup"], s["triangles"],
-                                  f"{s['image_dE']['mean']} / {s['image_dE']['p95']} / {s['image_dE']['max']}",
-                                  f"{s['car_pixels_dE']['mean']} / {s['car_pixels_dE']['p95']}"] for s in sweep]),
+        f"LOD chain of the car (quadric simplification, server/render/simplify.py; built in {chain['build_s']} s; "
+        "error: sampled two-sided Hausdorff distance to the full car):", "",
+        common.markdown_table(["level", "triangles", "error mm"],
+                              [[i, lv["triangles"], lv["error_mm"]] for i, lv in enumerate(chain["levels"])]), "",
+        f"Geometric error limit (pixels a level's error may span at the car's nearest point; default {GEOMETRY_MAX_ERROR_PX:g}; "
+        f"timed at {args.size}, ΔE00 mean / p95 against all full at each size):", "",
+        common.markdown_table(["max error px", "fps", "speed-up vs all full", "triangles"]
+                              + [f"{s} image" for s in sizes] + [f"{s} car pixels" for s in sizes],
+                              [[s["max_error_px"], s["fps"], s["speedup"], s["triangles"]]
+                               + [f"{s['dE'][z]['image']['mean']} / {s['dE'][z]['image']['p95']}" for z in sizes]
+                               + [f"{s['dE'][z]['car_pixels']['mean']} / {s['dE'][z]['car_pixels']['p95']}" for z in sizes]
+                               for s in sweep]),
         "",
         "![traffic](../traffic.png)",
     ])

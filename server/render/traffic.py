@@ -29,6 +29,7 @@ from .context import assert_owner, check_gl
 from .mesh import Mesh, builtin_mesh, make_mesh
 from .passes.base import FrameUniforms, MeshGPU, light_arrays
 from .renderer import look_at, perspective
+from .simplify import lod_chain
 
 #: Lane centres, metres from the road's axis (3.5 m lanes, the usual motorway width). Looking
 #: down +Z with +Y up, +X is the driver's left (the world frame is right-handed).
@@ -40,20 +41,12 @@ LANE_HEADING_DEG = (0.0, 0.0, 180.0, 180.0)
 EYE_HEIGHT_M = 1.2
 #: Nearest and farthest car, metres ahead of the camera (issue 6: 5-300 m).
 NEAR_CAR_M, FAR_CAR_M = 5.0, 300.0
-#: Clustering cells of the coarse car copies, metres (the geometric LOD chain).
-CLUSTER_CELLS_M = (0.02, 0.04, 0.08, 0.16, 0.32, 0.64)
-#: A coarse copy is used while its cell spans at most this many pixels (a clustered vertex
-#: moves by at most 0.87 cell, half the cube's diagonal). Measured with
-#: ``python -m server bench traffic`` (60 cars, 1280x720, docs/results/traffic.json; 2-core CPU,
-#: llvmpipe): 0.5 px -> 1.6x the all-full rate, 1 px -> 2.3x, 2 px -> 3.0-3.4x, at image mean
-#: ΔE00 0.008 / 0.025 / 0.12 against all full; but over the car pixels, and at 640x360 (the
-#: interactive tier's size), 2 px is 2.6 mean ΔE00 against 0.42 at 1 px (0.08 at 0.5 px): the
-#: image mean meets issue 6's budget at 2 px only because the background dilutes it. 1 px keeps
-#: the cars themselves under half a JND at both sizes; the 3x target is then missed (2.3x).
-#: The car's triangles are ~2 cm, so cells under 2 cm merge almost nothing: near cars stay at
-#: full geometry, and closing the gap needs a real simplifier (quadric edge collapse on the
-#: smooth body) or a coarser generated car, not a looser threshold.
-CLUSTER_MAX_PX = 1.0
+#: Near clipping plane of the traffic frame, metres.
+NEAR_PLANE_M = 0.5
+#: A car is drawn from the coarsest level of the quadric-simplified chain (server/render/simplify.py)
+#: whose measured geometric error (two-sided Hausdorff distance to the full car, metres) spans at
+#: most this many pixels at the nearest point of the car's bounding sphere. MEASURED_BELOW.
+GEOMETRY_MAX_ERROR_PX = 1.0
 #: Paints of the traffic: solids, metallics, pearls, a colour shift.
 TRAFFIC_PAINTS = ("silver-metallic", "blue-metallic", "red-solid", "white-pearl", "black-solid", "candy-red",
                   "merl-colour-shift", "midnight-blue")
@@ -116,33 +109,6 @@ def build_traffic(n_cars: int = 60, seed: int = 0, paints=TRAFFIC_PAINTS) -> Tra
     return TrafficScene(cars=cars)
 
 
-def cluster_decimate(mesh: Mesh, cell_m: float) -> Mesh:
-    """A coarse copy of ``mesh`` by vertex clustering (Rossignac & Borrel 1993, "Multi-resolution
-    3D approximations for rendering complex scenes"): vertices in one ``cell_m`` cube merge to
-    their mean, normals to their normalised mean; triangles that collapse are dropped."""
-    if not cell_m > 0.0:
-        raise ValueError(f"cell_m: must be > 0 metres, got {cell_m}")
-    positions = np.asarray(mesh.positions, np.float64)
-    cells = np.floor((positions - positions.min(axis=0)) / cell_m).astype(np.int64)
-    _, cluster, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
-    cluster = cluster.ravel()
-    k = counts.size
-
-    def mean(values):
-        out = np.zeros((k, values.shape[1]))
-        np.add.at(out, cluster, values)
-        return out / counts[:, None]
-
-    normals = mean(np.nan_to_num(np.asarray(mesh.normals, np.float64)))
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    normals = np.where(length > 1e-9, normals / np.maximum(length, 1e-12), [0.0, 1.0, 0.0])
-    painted = mean(np.asarray(mesh.painted, np.float64).reshape(-1, 1))[:, 0]
-    tri = cluster[np.asarray(mesh.indices).reshape(-1, 3)]
-    keep = (tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])
-    return make_mesh(f"{mesh.name}-cluster{cell_m:g}", mean(positions), normals, tri[keep],
-                     painted=np.where(painted > 0.5, 1.0, 0.0), base_colour=mean(np.asarray(mesh.base_colour, np.float64)))
-
-
 def _placed(mesh: Mesh, car: CarInstance, name: str) -> Mesh:
     """``mesh`` rotated by the car's heading about +Y and moved to its position (world metres)."""
     h = math.radians(car.heading_deg)
@@ -168,34 +134,41 @@ class TrafficRenderer:
         self.renderer = renderer
         self.scene = scene
         self._base = builtin_mesh(base_mesh)
-        self._coarse: dict[float, Mesh] = {}
-        self._gpu: dict[tuple[int, float], MeshGPU] = {}
+        self.chain = lod_chain(self._base)
+        self._gpu: dict[tuple[int, int], MeshGPU] = {}
         self.last_tiers: list[str] = []
-        self.last_cells: list[float] = []
-        #: pixels a clustering cell may span (CLUSTER_MAX_PX; the benchmark sweeps it)
-        self.max_cell_px = CLUSTER_MAX_PX
+        #: LOD chain level drawn per car by the last frame (0: full car; -1: outside the view)
+        self.last_levels: list[int] = []
+        #: pixels a level's geometric error may span (GEOMETRY_MAX_ERROR_PX; the benchmark sweeps it)
+        self.max_error_px = GEOMETRY_MAX_ERROR_PX
+        #: skip cars whose bounding sphere lies outside the view frustum (exact)
+        self.cull_outside = True
         self.last_triangles = 0
+        self.last_culled = 0
 
-    def coarse(self, cell_m: float) -> Mesh:
-        """The base car clustered at ``cell_m`` (0: the base car itself), made once."""
-        if cell_m <= 0.0:
-            return self._base
-        if cell_m not in self._coarse:
-            self._coarse[cell_m] = cluster_decimate(self._base, cell_m)
-        return self._coarse[cell_m]
+    def level_for(self, ppm: float) -> int:
+        """The chain level (0 = full car) whose error spans <= :attr:`max_error_px` at ``ppm``."""
+        return self.chain.level_for(ppm, self.max_error_px)
 
-    def cell_for(self, ppm: float) -> float:
-        """The coarsest clustering cell (metres; 0 = full mesh) spanning <= :attr:`max_cell_px` at ``ppm``."""
-        fitting = [c for c in CLUSTER_CELLS_M if c * ppm <= self.max_cell_px]
-        return max(fitting) if fitting else 0.0
-
-    def _mesh(self, index: int, cell_m: float) -> MeshGPU:
-        key = (index, cell_m)
+    def _mesh(self, index: int, level: int) -> MeshGPU:
+        key = (index, level)
         gpu = self._gpu.get(key)
         if gpu is None:
-            source = self.coarse(cell_m)
-            gpu = self._gpu[key] = MeshGPU(self.renderer.ctx, _placed(source, self.scene.cars[index], f"car{index}-{cell_m:g}"))
+            source = self.chain.level(level).mesh
+            gpu = self._gpu[key] = MeshGPU(self.renderer.ctx, _placed(source, self.scene.cars[index], f"car{index}-lod{level}"))
         return gpu
+
+    def _spheres(self) -> tuple[np.ndarray, float]:
+        """World centre of each car's bounding sphere (metres) and its radius."""
+        lo, hi = (np.asarray(b, np.float64) for b in self._base.bounds)
+        local, radius = (lo + hi) / 2.0, float(np.linalg.norm(hi - lo) / 2.0)
+        centres = []
+        for car in self.scene.cars:
+            h = math.radians(car.heading_deg)
+            x, y, z = local
+            centres.append((x * math.cos(h) + z * math.sin(h) + car.position_m[0], y + car.position_m[1],
+                            -x * math.sin(h) + z * math.cos(h) + car.position_m[2]))
+        return np.asarray(centres), radius
 
     def frame(self, size: tuple[int, int]) -> FrameUniforms:
         """The camera and lights of the whole road: one projection for every car, so depth
@@ -203,7 +176,7 @@ class TrafficRenderer:
         cam = self.scene.camera
         eye = cam.eye()
         view = look_at(eye, np.asarray(cam.target_m, np.float64))
-        proj = perspective(cam.fov_deg, size[0] / max(size[1], 1), 0.5, FAR_CAR_M + 50.0)
+        proj = perspective(cam.fov_deg, size[0] / max(size[1], 1), NEAR_PLANE_M, FAR_CAR_M + 50.0)
         direction, rgb, count = light_arrays(self.scene.lights)
         lights = self.scene.lights
         key = max(lights, key=lambda light: light.irradiance).to_light() if lights else (0.0, 1.0, 0.0)
@@ -212,10 +185,29 @@ class TrafficRenderer:
                              key_light=tuple(float(x) for x in key))
 
     def projected(self, size: tuple[int, int]) -> list[float]:
-        """Pixels per metre at each car's centre (lod.pixels_per_metre)."""
+        """Pixels per metre at each car's centre (lod.pixels_per_metre): the shading tiers'
+        measure, as lod.MEASUREMENTS were taken."""
         eye = self.scene.camera.eye()
         return [lod.pixels_per_metre(float(np.linalg.norm(np.asarray(car.position_m) + (0.0, 0.7, 0.0) - eye)),
                                      self.scene.camera.fov_deg, size[1]) for car in self.scene.cars]
+
+    def projected_nearest(self, size: tuple[int, int]) -> list[float]:
+        """Pixels per metre at the nearest point of each car's bounding sphere (clamped to the
+        near plane): the geometric error is a maximum over the car, so the level is chosen where
+        the car is largest on screen."""
+        centres, radius = self._spheres()
+        distance = np.maximum(np.linalg.norm(centres - self.scene.camera.eye(), axis=1) - radius, NEAR_PLANE_M)
+        return [lod.pixels_per_metre(float(d), self.scene.camera.fov_deg, size[1]) for d in distance]
+
+    def visible(self, frame: FrameUniforms) -> np.ndarray:
+        """Whether each car's bounding sphere reaches into the view frustum (Gribb & Hartmann
+        2001, "Fast Extraction of Viewing Frustum Planes from the World-View-Projection Matrix")."""
+        m = np.asarray(frame.view_proj, np.float64)
+        planes = np.stack([m[3] + m[0], m[3] - m[0], m[3] + m[1], m[3] - m[1], m[3] + m[2], m[3] - m[2]])
+        planes /= np.linalg.norm(planes[:, :3], axis=1, keepdims=True)
+        centres, radius = self._spheres()
+        signed = centres @ planes[:, :3].T + planes[:, 3]
+        return (signed >= -radius).all(axis=1)
 
     def tiers(self, size: tuple[int, int], lod_mode: LodChoice) -> list[str]:
         """The tier of each car: ``lod_mode`` for every car, or from its projected size ('auto')."""
@@ -240,26 +232,30 @@ class TrafficRenderer:
         tiers = self.tiers(size, lod_mode)
         if geometry not in ("auto", "full"):
             raise ValueError(f"geometry: must be 'auto' or 'full', got {geometry!r}")
-        cells = [self.cell_for(ppm) if geometry == "auto" else 0.0 for ppm in self.projected(size)]
+        levels = [self.level_for(ppm) if geometry == "auto" else 0 for ppm in self.projected_nearest(size)]
+        visible = self.visible(frame) if self.cull_outside else np.ones(len(levels), bool)
         # far to near is not needed (depth test), but near first lets early-z reject hidden far cars
         order = np.argsort([np.linalg.norm(np.asarray(c.position_m) - frame.eye) for c in self.scene.cars])
         self.last_triangles = 0
         for i in order:
+            if not visible[i]:
+                continue
             car, tier = self.scene.cars[i], tiers[i]
             paint = r.paint(car.paint_id)
-            mesh = self._mesh(int(i), cells[i])
+            mesh = self._mesh(int(i), levels[i])
             self.last_triangles += mesh.triangles
             r._draw_paint(mesh, paint, environment, frame, r.features_for(state, paint, tier), tier, self.scene.passes)
+        self.last_culled = int((~visible).sum())
+        self.last_levels = [lv if v else -1 for lv, v in zip(levels, visible)]
         r.compositor.finish(targets, self.scene.exposure_ev)
         self.last_tiers = tiers
-        self.last_cells = cells
         return targets
 
     def render(self, size: tuple[int, int], lod_mode: LodChoice = "auto", geometry: str = "auto") -> np.ndarray:
         """The traffic frame, (H, W, 3) uint8 display sRGB, top row first.
 
         ``lod_mode``: the shading tier of every car ('auto': per car from its projected size);
-        ``geometry``: 'auto' (clustered copies by projected size) or 'full' (the full car)."""
+        ``geometry``: 'auto' (the LOD chain level by projected size) or 'full' (the full car)."""
         targets = self._draw(size, lod_mode, geometry)
         frame = self.renderer.compositor.read(targets)
         check_gl(self.renderer.ctx, "TrafficRenderer.render")

@@ -1,0 +1,389 @@
+"""Geometric LOD: a chain of quadric-error simplified copies of a mesh, each with its measured error.
+
+Garland & Heckbert 1997, "Surface Simplification Using Quadric Error Metrics": edges collapse in
+order of the squared distance of the merged vertex to the planes of the triangles it stands for,
+so a smooth, over-tessellated body (the built-in car's ~2 cm triangles on 0.5 m radii: 0.1 mm
+sagitta) loses most of its triangles at sub-millimetre deviation, where vertex clustering
+(Rossignac & Borrel 1993) cannot merge anything below its cell size. The collapses are made by
+the ``fast-simplification`` package (Fast Quadric Mesh Simplification, sp4cerat); this module
+keeps the mesh's contract around it:
+
+* **Parts stay apart.** Triangles are grouped by the mesh's part and by whether they are painted
+  (all three vertices painted, as ``Mesh.painted_triangle_count`` counts them); each group gets its
+  own vertices, so a collapse never merges paint into glass or trim, and a normal is never
+  averaged across a part boundary.
+* **Borders stay where they are** (``preserve_border``): open edges, which in the built-in car are
+  the seams of split normals (sharp creases) and the edges where parts meet, keep every vertex,
+  so no crack opens between parts or along a crease.
+* **Attributes follow the collapses.** Each simplified vertex stands for the original vertices
+  collapsed into it (``replay_simplification``'s mapping); its normal is their mean normal,
+  renormalised (area-weighted face normals of the simplified mesh where that mean is shorter than
+  :data:`MIN_MEAN_NORMAL`, i.e. the set spans a fold), its ``painted`` flag and ``base_colour``
+  their mean.
+* **Every level carries its error.** ``error_m`` is the two-sided Hausdorff distance between the
+  original and the simplified surface, metres, sampled at the original vertices and triangle
+  centroids and at the simplified vertices, edge midpoints and centroids. Each sample's distance
+  is measured to a subset of the other surface's triangles (the ring of the vertex it collapsed
+  into; the rings of its nearest original vertices), which can only overestimate the distance to
+  the whole surface: the recorded error is an upper bound of the sampled deviation
+  (tests/render/test_simplify.py checks it against exact closest-point queries).
+
+A level is chosen on screen: the coarsest whose error spans at most a threshold in pixels at the
+car's projected size (:meth:`LodChain.level_for`).
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from .mesh import Mesh, MeshError, make_mesh
+
+#: Triangle fractions of the full mesh, one level each (halving: each level costs about half the
+#: vertex work of the one before it, and the chain of the built-in car is 6 levels).
+LEVEL_FRACTIONS = (1 / 2, 1 / 4, 1 / 8, 1 / 16, 1 / 32, 1 / 64)
+#: No level below this many triangles: collapses stop gaining once the preserved borders dominate.
+MIN_LEVEL_TRIANGLES = 256
+#: Meshes above this are refused: the collapse and the error sampling hold the whole mesh in
+#: memory a few times over (the mesh loader's own limit, server/render/meshgen/load.py).
+MAX_TRIANGLES = 3_000_000
+#: A mean of unit normals shorter than this says the collapsed vertices faced widely different
+#: ways (> ~60 deg apart on average); the simplified surface's own normal is taken there.
+MIN_MEAN_NORMAL = 0.5
+#: Triangles (nearest centroids) that give each error sample its first distance bound.
+NEAREST_TRIANGLES = 4
+#: Aggressiveness of the collapse schedule (fast-simplification's ``agg``; its default 7).
+AGGRESSIVENESS = 7.0
+
+
+@dataclass(frozen=True)
+class LodLevel:
+    """One level of a :class:`LodChain`.
+
+    Attributes
+    ----------
+    mesh : Mesh
+        The simplified mesh (level 0: the original itself).
+    error_m : float
+        Sampled two-sided Hausdorff distance to the original surface, metres (0 for level 0).
+    """
+
+    mesh: Mesh
+    error_m: float
+
+    @property
+    def triangles(self) -> int:
+        return self.mesh.triangle_count()
+
+
+class LodChain:
+    """The LOD levels of one mesh: itself, then one :func:`simplify` level per fraction of
+    :data:`LEVEL_FRACTIONS`, each from the original (so each error is measured against the
+    original surface), triangle counts strictly decreasing.
+
+    Levels are built on first use, finest first (measuring a level's error is most of its cost:
+    see docs/renderer.md, LOD): :meth:`level_for` builds only up to the first level too coarse for
+    its threshold. The chain ends early at a level that would not have fewer triangles than the
+    one before, or fewer than :data:`MIN_LEVEL_TRIANGLES`.
+
+    Attributes
+    ----------
+    mesh : Mesh
+        Level 0.
+    build_s : float
+        Wall time spent building levels so far, seconds.
+    """
+
+    def __init__(self, mesh: Mesh, fractions=LEVEL_FRACTIONS):
+        _check(mesh)
+        self.mesh = mesh
+        self._targets = [t for t in (int(round(f * mesh.triangle_count())) for f in fractions) if t >= MIN_LEVEL_TRIANGLES]
+        self._levels: list[LodLevel] = [LodLevel(mesh, 0.0)]
+        self._ended = False
+        self.build_s = 0.0
+
+    @property
+    def levels(self) -> tuple[LodLevel, ...]:
+        """The levels built so far (:meth:`build_all` for every one)."""
+        return tuple(self._levels)
+
+    def level(self, index: int) -> LodLevel | None:
+        """Level ``index``, built (with every finer one) if needed; None past the chain's end."""
+        while len(self._levels) <= index and not self._ended:
+            if len(self._levels) > len(self._targets):
+                self._ended = True
+                break
+            t0 = time.perf_counter()
+            level = simplify(self.mesh, self._targets[len(self._levels) - 1])
+            self.build_s += time.perf_counter() - t0
+            if level.triangles >= self._levels[-1].triangles or level.triangles < MIN_LEVEL_TRIANGLES:
+                self._ended = True
+                break
+            # a coarser level never records less error than a finer one, so level_for's choice
+            # is monotone in distance (the recorded value stays an upper bound)
+            self._levels.append(LodLevel(level.mesh, max(level.error_m, self._levels[-1].error_m)))
+        return self._levels[index] if index < len(self._levels) else None
+
+    def build_all(self) -> tuple[LodLevel, ...]:
+        """Every level (benchmarks, tests)."""
+        self.level(len(self._targets))
+        return self.levels
+
+    def level_for(self, pixels_per_metre: float, max_error_px: float) -> int:
+        """Index of the coarsest level whose ``error_m`` spans at most ``max_error_px`` pixels at
+        ``pixels_per_metre`` (0, the full mesh, when none does or ``max_error_px`` <= 0)."""
+        if not max_error_px > 0.0 or not np.isfinite(pixels_per_metre):
+            return 0
+        index = 0
+        while (level := self.level(index + 1)) is not None and level.error_m * pixels_per_metre <= max_error_px:
+            index += 1
+        return index
+
+    def mesh_for(self, pixels_per_metre: float, max_error_px: float) -> Mesh:
+        """The mesh of :meth:`level_for`."""
+        return self._levels[self.level_for(pixels_per_metre, max_error_px)].mesh
+
+
+def _check(mesh: Mesh) -> None:
+    n = mesh.triangle_count()
+    if n == 0:
+        raise MeshError(mesh.name, "cannot simplify a mesh with no triangles")
+    if n > MAX_TRIANGLES:
+        raise MeshError(mesh.name, f"has {n:,} triangles, at most {MAX_TRIANGLES:,} can be simplified")
+    if not np.isfinite(mesh.positions).all():
+        raise MeshError(mesh.name, "positions must be finite to simplify")
+    if int(np.asarray(mesh.indices).max()) >= mesh.vertex_count():
+        raise MeshError(mesh.name, "an index points past the last vertex")
+
+
+def _groups(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """The mesh split into disjoint groups (part x painted): per group-vertex the original vertex
+    it copies, the triangles re-indexed onto those copies, each triangle's group, the names."""
+    tri = np.asarray(mesh.indices, np.int64)
+    part_of = np.zeros(len(tri), np.int64)
+    names = list(mesh.parts) or [mesh.name]
+    for k, (first, end) in enumerate(mesh.parts.values()):
+        part_of[first:end] = k
+    painted = (np.asarray(mesh.painted)[tri].min(axis=1) > 0.5).astype(np.int64)
+    group = part_of * 2 + painted
+    source, faces, face_group = [], [], []
+    offset = 0
+    for g in np.unique(group):
+        sel = tri[group == g]
+        used, local = np.unique(sel, return_inverse=True)
+        source.append(used)
+        faces.append(local.reshape(-1, 3) + offset)
+        face_group.append(np.full(len(sel), g))
+        offset += used.size
+    return np.concatenate(source), np.concatenate(faces), np.concatenate(face_group), names
+
+
+def _rings(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR of the triangles around each vertex: triangles ``ring[start[v]:start[v + 1]]``."""
+    flat = faces.reshape(-1)
+    order = np.argsort(flat, kind="stable")
+    start = np.concatenate([[0], np.cumsum(np.bincount(flat, minlength=n_vertices))])
+    return order // 3, start
+
+
+def _closest_distance(points: np.ndarray, candidates: list[np.ndarray], rings, faces, vertices,
+                      chunk: int = 400_000) -> np.ndarray:
+    """Distance from each point to the nearest triangle of the rings of its candidate vertices
+    (each array of ``candidates``: one candidate vertex per point), metres."""
+    from trimesh.triangles import closest_point
+
+    ring, start = rings
+    best = np.full(len(points), np.inf)
+    for cand in candidates:
+        counts = start[cand + 1] - start[cand]
+        point_of = np.repeat(np.arange(len(points)), counts)
+        first = np.repeat(start[cand], counts)
+        within = np.arange(point_of.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        tris = ring[first + within]
+        for lo in range(0, point_of.size, chunk):
+            p, t = point_of[lo:lo + chunk], tris[lo:lo + chunk]
+            d = np.linalg.norm(closest_point(vertices[faces[t]], points[p]) - points[p], axis=1)
+            np.minimum.at(best, p, d)
+    return best
+
+
+def _exact_distance(points: np.ndarray, upper: np.ndarray, triangles: np.ndarray, centroids, radii, tree,
+                    big: np.ndarray, small_radius: float) -> np.ndarray:
+    """Exact distance from each point to the triangle soup (T, 3, 3), metres, given an upper bound
+    of it: against the triangles whose centroid lies within ``upper + small_radius`` (every
+    triangle of circumradius <= ``small_radius``, found through ``tree`` over their centroids) and
+    against every larger triangle (``big``) whose bounding box lies within ``upper``."""
+    from trimesh.triangles import closest_point
+
+    lists = tree.query_ball_point(points, upper + small_radius)
+    counts = np.fromiter((len(x) for x in lists), np.int64, len(lists))
+    point_of = np.repeat(np.arange(len(points)), counts)
+    tri = np.fromiter((t for x in lists for t in x), np.int64, int(counts.sum()))
+    if big.size:
+        lo, hi = triangles[big].min(axis=1), triangles[big].max(axis=1)
+        box = np.linalg.norm(np.maximum(np.maximum(lo[None] - points[:, None], points[:, None] - hi[None]), 0.0), axis=2)
+        p_big, t_big = np.nonzero(box <= upper[:, None])
+        point_of, tri = np.concatenate([point_of, p_big]), np.concatenate([tri, big[t_big]])
+    exact = upper.copy()
+    if tri.size:
+        d = np.linalg.norm(closest_point(triangles[tri], points[point_of]) - points[point_of], axis=1)
+        np.minimum.at(exact, point_of, d)
+    return exact
+
+
+def _max_distance(points: np.ndarray, upper: np.ndarray, triangles: np.ndarray, batch: int = 256) -> float:
+    """The largest exact distance from ``points`` to the triangle soup ``triangles`` (T, 3, 3),
+    metres, given an upper bound ``upper`` of each point's distance: points are made exact in
+    decreasing order of their bound until no remaining bound exceeds the largest exact distance."""
+    from scipy.spatial import cKDTree
+
+    centroids = triangles.mean(axis=1)
+    radii = np.linalg.norm(triangles - centroids[:, None], axis=2).max(axis=1)
+    small_radius = float(np.percentile(radii, 99.0))
+    big = np.flatnonzero(radii > small_radius)
+    small = np.flatnonzero(radii <= small_radius)
+    tree = cKDTree(centroids[small])
+    order = np.argsort(-upper)
+    best = 0.0
+    for first in range(0, len(order), batch):
+        chosen = order[first:first + batch]
+        chosen = chosen[upper[chosen] > best]
+        if chosen.size == 0:
+            break
+        exact = _exact_distance(points[chosen], upper[chosen], triangles, centroids, radii, _Remap(tree, small),
+                                big, small_radius)
+        best = max(best, float(exact.max()))
+    return best
+
+
+class _Remap:
+    """A cKDTree over a subset of the triangles whose ball queries answer triangle indices."""
+
+    def __init__(self, tree, index: np.ndarray):
+        self.tree, self.index = tree, index
+
+    def query_ball_point(self, points, r):
+        return [self.index[np.asarray(x, np.int64)] for x in self.tree.query_ball_point(points, r)]
+
+
+def _one_sided(samples: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Largest distance from ``samples`` to the surface (``vertices``, ``faces``), metres: a first
+    bound from the :data:`NEAREST_TRIANGLES` triangles whose centroids are nearest each sample,
+    then exact where that bound could be the largest."""
+    from scipy.spatial import cKDTree
+    from trimesh.triangles import closest_point
+
+    triangles = vertices[faces]
+    k = min(NEAREST_TRIANGLES, len(faces))
+    _, near = cKDTree(triangles.mean(axis=1)).query(samples, k=k)
+    near = near.reshape(len(samples), k)
+    upper = np.full(len(samples), np.inf)
+    for column in near.T:
+        upper = np.minimum(upper, np.linalg.norm(closest_point(triangles[column], samples) - samples, axis=1))
+    return _max_distance(samples, upper, triangles)
+
+
+def _hausdorff(orig_v, orig_f, simp_v, simp_f, mapping) -> float:
+    """Two-sided Hausdorff distance (metres) sampled at the original vertices and at the
+    simplified vertices and triangle centroids (module doc)."""
+    forward = _one_sided(orig_v, simp_v, simp_f)
+    samples = np.concatenate([simp_v, simp_v[simp_f].mean(axis=1)])
+    return max(forward, _one_sided(samples, orig_v, orig_f))
+
+
+def simplify(mesh: Mesh, target_triangles: int) -> LodLevel:
+    """``mesh`` simplified to about ``target_triangles`` by quadric edge collapse (module doc).
+
+    Parameters
+    ----------
+    mesh : Mesh
+    target_triangles : int
+        Wanted triangle count, 1 .. ``mesh.triangle_count()``; preserved borders and parts can
+        keep the result above it.
+
+    Raises
+    ------
+    MeshError
+        Empty, non-finite or over :data:`MAX_TRIANGLES` (the message names the mesh and why).
+    """
+    import fast_simplification
+
+    _check(mesh)
+    n = mesh.triangle_count()
+    if not 1 <= target_triangles <= n:
+        raise ValueError(f"target_triangles: must be 1..{n}, got {target_triangles}")
+    source, faces, face_group, names = _groups(mesh)
+    points = np.asarray(mesh.positions, np.float64)[source]
+    new_points, new_faces, collapses = fast_simplification.simplify(
+        points, faces.astype(np.int32), target_count=int(target_triangles), agg=AGGRESSIVENESS,
+        return_collapses=True, preserve_border=True)
+    _, replay_faces, mapping = fast_simplification.replay_simplification(points.astype(np.float32), faces.astype(np.int32), collapses)
+    if replay_faces.shape != new_faces.shape or not np.array_equal(replay_faces, new_faces):
+        raise RuntimeError(f"{mesh.name}: the replayed collapses do not give the simplified mesh")
+    new_faces = np.asarray(new_faces, np.int64)
+    mapping = np.asarray(mapping, np.int64)
+    k = len(new_points)
+
+    def mean(values: np.ndarray) -> np.ndarray:
+        out = np.zeros((k, values.shape[1]))
+        np.add.at(out, mapping, values)
+        return out / np.maximum(np.bincount(mapping, minlength=k), 1)[:, None]
+
+    normals = mean(np.asarray(mesh.normals, np.float64)[source])
+    length = np.linalg.norm(normals, axis=1)
+    fold = length < MIN_MEAN_NORMAL
+    if fold.any():
+        face_n = np.cross(new_points[new_faces[:, 1]] - new_points[new_faces[:, 0]],
+                          new_points[new_faces[:, 2]] - new_points[new_faces[:, 0]])  # length = 2 x area
+        area_n = np.zeros((k, 3))
+        for c in range(3):
+            np.add.at(area_n, new_faces[:, c], face_n)
+        normals[fold] = area_n[fold]
+        length = np.linalg.norm(normals, axis=1)
+    normals = np.where(length[:, None] > 1e-12, normals / np.maximum(length, 1e-12)[:, None], [0.0, 1.0, 0.0])
+    painted = mean(np.asarray(mesh.painted, np.float64)[source][:, None])[:, 0]
+    base_colour = mean(np.asarray(mesh.base_colour, np.float64)[source])
+    # the groups are disjoint, so a simplified triangle lies in its first vertex's group
+    vertex_group = np.zeros(k, np.int64)
+    vertex_group[mapping] = _vertex_groups(faces, face_group, len(points))
+    tri_group = vertex_group[new_faces[:, 0]]
+    order = np.argsort(tri_group, kind="stable")
+    new_faces, tri_group = new_faces[order], tri_group[order]
+    parts: dict[str, tuple[int, int]] = {}
+    for g in np.unique(tri_group):
+        first, end = np.searchsorted(tri_group, [g, g + 1])
+        name = names[g // 2] if len(mesh.parts) > 0 else mesh.name
+        if name in parts:  # a part with painted and unpainted triangles: one range over both groups
+            first = parts[name][0]
+        parts[name] = (int(first), int(end))
+    error = _hausdorff(np.asarray(mesh.positions, np.float64)[source], faces, new_points, new_faces, mapping)
+    out = make_mesh(f"{mesh.name}-qem{len(new_faces)}", new_points, normals, new_faces, painted=np.where(painted > 0.5, 1.0, 0.0),
+                    base_colour=base_colour, parts=parts, paint_rule=mesh.paint_rule,
+                    repairs=(*mesh.repairs, f"quadric simplification {n} -> {len(new_faces)} triangles"))
+    return LodLevel(out, error)
+
+
+def _vertex_groups(faces: np.ndarray, face_group: np.ndarray, n_vertices: int) -> np.ndarray:
+    out = np.zeros(n_vertices, np.int64)
+    out[faces.reshape(-1)] = np.repeat(face_group, 3)
+    return out
+
+
+_CHAINS: dict[int, tuple[weakref.ref, LodChain]] = {}
+
+
+def lod_chain(mesh: Mesh) -> LodChain:
+    """The :class:`LodChain` of ``mesh``, one per Mesh object (meshes are read-only), kept while
+    the mesh lives: its levels are built once, whoever asks first."""
+    key = id(mesh)
+    hit = _CHAINS.get(key)
+    if hit is not None and hit[0]() is mesh:
+        return hit[1]
+    for stale in [k for k, (ref, _) in _CHAINS.items() if ref() is None]:
+        del _CHAINS[stale]
+    chain = LodChain(mesh)
+    _CHAINS[key] = (weakref.ref(mesh), chain)
+    return chain
