@@ -32,7 +32,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--size", default="1280x720", help="frame WIDTHxHEIGHT")
     parser.add_argument("--repeats", type=int, default=5, help="frames timed per mode (median)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--error-px", type=float, nargs="*", default=[0.5, 2.0, 4.0],
+    parser.add_argument("--error-px", type=float, nargs="*", default=[0.25, 1.0, 2.0],
                         help="also time automatic LOD with these geometric error limits (pixels)")
     parser.add_argument("--error-sizes", nargs="*", default=["640x360"],
                         help="frame sizes where the sweep's ΔE00 is measured as well (not timed)")

@@ -37,16 +37,11 @@ from .passes.surface import SurfacePass
 #: Interactive tier scale: half the pixels per side is a quarter of the fill, which is where
 #: llvmpipe spends its time; a dragged car at half resolution is sharp enough to aim the view.
 INTERACTIVE_SCALE = 0.5
-#: Interactive tier geometry: the car is drawn from a vertex-clustered copy whose cell spans at
-#: most this many pixels at the nearest point of the car (traffic.cluster_decimate). Measured at
-#: a 1280x720 viewport (640x360 frame, default camera, 2-core CPU, llvmpipe): a 4 cm cell (34,792
-#: of 104,946 triangles) cut a frame 60 -> 37 ms; see docs/renderer.md for the ΔE00 against the
-#: full mesh. 0 or None: always the full mesh.
-INTERACTIVE_CLUSTER_PX = 3.0
-#: Cluster cells come from this ladder (metres), so a dolly reuses a few cached copies instead
-#: of decimating on every frame; below the smallest the full mesh is drawn.
-CLUSTER_LADDER_M = (0.01, 0.02, 0.04, 0.08, 0.16, 0.32)
-#: Meshes below this many triangles are never clustered: the sphere (20,480) and the panel (8,192)
+#: Interactive tier geometry: the car is drawn from the coarsest level of its quadric-simplified
+#: LOD chain (server/render/simplify.py) whose measured geometric error spans at most this many
+#: pixels at the nearest point of the car. MEASURED_INTERACTIVE. 0 or None: always the full mesh.
+INTERACTIVE_MAX_ERROR_PX = 1.0
+#: Meshes below this many triangles are never simplified: the sphere (20,480) and the panel (8,192)
 #: cost little vertex work, and the accuracy tests compare the sphere's interactive frame exactly.
 COARSE_MIN_TRIANGLES = 50_000
 #: Paints kept on the GPU; beyond it the least recently used is freed (4 viewports x 2 sessions).
@@ -229,9 +224,9 @@ class Renderer:
         #: single-pass frames: saves the full-screen display pass (13-24 ms at 720p on llvmpipe)
         #: and the RGBA16F round trip. Off: every frame goes through the linear target.
         self.fold_display = True
-        #: Pixels a cluster cell of the interactive tier's coarse car may span (0: full mesh).
-        self.interactive_cluster_px = INTERACTIVE_CLUSTER_PX
-        self._coarse: dict[tuple[str, float], MeshGPU] = {}
+        #: Pixels the geometric error of the interactive tier's coarse car may span (0: full mesh).
+        self.interactive_max_error_px = INTERACTIVE_MAX_ERROR_PX
+        self._coarse: dict[tuple[str, int], MeshGPU] = {}
         self.last_mesh_triangles = 0  # triangles of the mesh the last frame drew
         check_gl(ctx, "Renderer()")
 
@@ -321,7 +316,7 @@ class Renderer:
                   coarse: bool = False) -> np.ndarray:
         """As :meth:`render` at an explicit frame ``size`` (width, height) and MSAA ``samples``
         (benchmarks: the paper's 500 x 500 without antialiasing); ``coarse`` draws the
-        interactive tier's vertex-clustered mesh (not exact; :data:`INTERACTIVE_CLUSTER_PX`)."""
+        interactive tier's simplified mesh (not exact; :data:`INTERACTIVE_MAX_ERROR_PX`)."""
         check_frame_size(size)
         targets = self._draw(state, size, samples, labels, direct=self.fold_display, coarse=coarse)
         frame = self.compositor.read(targets)
@@ -352,22 +347,23 @@ class Renderer:
         return self.feature_filter(features) if self.feature_filter is not None else features
 
     def coarse_mesh(self, state: SceneState, mesh: MeshGPU, cells) -> MeshGPU:
-        """The interactive tier's mesh: a vertex-clustered copy of ``mesh`` with the largest
-        ladder cell spanning at most ``interactive_cluster_px`` at the car's nearest point in any
-        cell of the layout (cached per mesh and cell size); ``mesh`` itself when none fits."""
-        if not self.interactive_cluster_px or mesh.triangles < COARSE_MIN_TRIANGLES:
+        """The interactive tier's mesh: the coarsest level of the mesh's LOD chain whose error
+        spans at most ``interactive_max_error_px`` at the car's nearest point in any cell of the
+        layout (levels built once per mesh, uploaded once per level); ``mesh`` itself at level 0."""
+        if not self.interactive_max_error_px or mesh.triangles < COARSE_MIN_TRIANGLES:
             return mesh
+        from .simplify import lod_chain
+
         nearest = max(float(np.linalg.norm(state.camera.eye() - mesh.centre)) - mesh.radius, 1e-3)
         ppm = max(lod.pixels_per_metre(nearest, effective_fov_deg(state.camera.fov_deg, c.viewport[2] / max(c.viewport[3], 1)),
                                        c.viewport[3]) for c in cells)
-        fitting = [cell_m for cell_m in CLUSTER_LADDER_M if cell_m * ppm <= self.interactive_cluster_px]
-        if not fitting:
+        chain = lod_chain(self._mesh_source(state.mesh))
+        level = chain.level_for(ppm, self.interactive_max_error_px)
+        if level == 0:
             return mesh
-        key = (state.mesh, fitting[-1])
+        key = (state.mesh, level)
         if key not in self._coarse:
-            from .traffic import cluster_decimate  # traffic imports this module
-
-            self._coarse[key] = MeshGPU(self.ctx, cluster_decimate(self._mesh_source(state.mesh), fitting[-1]))
+            self._coarse[key] = MeshGPU(self.ctx, chain.level(level).mesh)
         return self._coarse[key]
 
     def _draw(self, state: SceneState, size: tuple[int, int], samples: int, labels: bool,

@@ -21,12 +21,15 @@ keeps the mesh's contract around it:
   :data:`MIN_MEAN_NORMAL`, i.e. the set spans a fold), its ``painted`` flag and ``base_colour``
   their mean.
 * **Every level carries its error.** ``error_m`` is the two-sided Hausdorff distance between the
-  original and the simplified surface, metres, sampled at the original vertices and triangle
-  centroids and at the simplified vertices, edge midpoints and centroids. Each sample's distance
-  is measured to a subset of the other surface's triangles (the ring of the vertex it collapsed
-  into; the rings of its nearest original vertices), which can only overestimate the distance to
-  the whole surface: the recorded error is an upper bound of the sampled deviation
-  (tests/render/test_simplify.py checks it against exact closest-point queries).
+  original and the simplified surface, metres, sampled at the original vertices (original to
+  simplified) and at the simplified vertices and triangle centroids (simplified to original:
+  where a large triangle bulges off the original): the largest exact point-to-surface distance
+  over those samples. Between samples the deviation can be slightly larger
+  (tests/render/test_simplify.py checks random surface points against it with 10 % + 0.1 mm).
+  Measuring costs more than simplifying (~1.3 s against ~0.2 s a level of the built-in car on a
+  2-core CPU), so measured errors are kept on disk (:func:`error_cache_dir`), keyed by the
+  mesh's content and the simplifier's settings: the collapses are deterministic, so a level
+  rebuilt from the same mesh is the same level.
 
 A level is chosen on screen: the coarsest whose error spans at most a threshold in pixels at the
 car's projected size (:meth:`LodChain.level_for`).
@@ -34,13 +37,17 @@ car's projected size (:meth:`LodChain.level_for`).
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 import time
 import weakref
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from .mesh import Mesh, MeshError, make_mesh
+from .mesh import REPO_ROOT, Mesh, MeshError, make_mesh
 
 #: Triangle fractions of the full mesh, one level each (halving: each level costs about half the
 #: vertex work of the one before it, and the chain of the built-in car is 6 levels).
@@ -55,8 +62,17 @@ MAX_TRIANGLES = 3_000_000
 MIN_MEAN_NORMAL = 0.5
 #: Triangles (nearest centroids) that give each error sample its first distance bound.
 NEAREST_TRIANGLES = 4
+#: Bumped when the error measurement changes: part of the error cache key.
+ERROR_VERSION = 1
 #: Aggressiveness of the collapse schedule (fast-simplification's ``agg``; its default 7).
 AGGRESSIVENESS = 7.0
+
+
+def error_cache_dir() -> Path:
+    """Where measured level errors are kept: $CLEARCOAT_LOD_CACHE_DIR, else var/cache/lod under
+    the repository (one small JSON file a mesh)."""
+    env = os.environ.get("CLEARCOAT_LOD_CACHE_DIR")
+    return Path(env) if env else REPO_ROOT / "var" / "cache" / "lod"
 
 
 @dataclass(frozen=True)
@@ -103,6 +119,7 @@ class LodChain:
         self._targets = [t for t in (int(round(f * mesh.triangle_count())) for f in fractions) if t >= MIN_LEVEL_TRIANGLES]
         self._levels: list[LodLevel] = [LodLevel(mesh, 0.0)]
         self._ended = False
+        self._errors: dict[str, float] | None = None
         self.build_s = 0.0
 
     @property
@@ -117,7 +134,13 @@ class LodChain:
                 self._ended = True
                 break
             t0 = time.perf_counter()
-            level = simplify(self.mesh, self._targets[len(self._levels) - 1])
+            target = self._targets[len(self._levels) - 1]
+            simplified, measure = _simplified(self.mesh, target)
+            errors = self._cached_errors()
+            if str(target) not in errors:
+                errors[str(target)] = measure()
+                self._store_errors(errors)
+            level = LodLevel(simplified, float(errors[str(target)]))
             self.build_s += time.perf_counter() - t0
             if level.triangles >= self._levels[-1].triangles or level.triangles < MIN_LEVEL_TRIANGLES:
                 self._ended = True
@@ -126,6 +149,34 @@ class LodChain:
             # is monotone in distance (the recorded value stays an upper bound)
             self._levels.append(LodLevel(level.mesh, max(level.error_m, self._levels[-1].error_m)))
         return self._levels[index] if index < len(self._levels) else None
+
+    def _cache_file(self) -> Path:
+        import fast_simplification
+
+        h = hashlib.sha1()
+        for array in (self.mesh.positions, self.mesh.normals, self.mesh.indices, self.mesh.painted, self.mesh.base_colour):
+            h.update(np.ascontiguousarray(array).tobytes())
+        h.update(repr((sorted(self.mesh.parts.items()), AGGRESSIVENESS, MIN_MEAN_NORMAL, ERROR_VERSION,
+                       fast_simplification.__version__)).encode())
+        return error_cache_dir() / f"{h.hexdigest()}.json"
+
+    def _cached_errors(self) -> dict[str, float]:
+        if self._errors is None:
+            try:
+                self._errors = {k: float(v) for k, v in json.loads(self._cache_file().read_text())["error_m"].items()}
+            except (OSError, ValueError, KeyError, TypeError, AttributeError):
+                self._errors = {}
+        return self._errors
+
+    def _store_errors(self, errors: dict[str, float]) -> None:
+        path = self._cache_file()
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(json.dumps({"mesh": self.mesh.name, "error_m": errors}))
+            tmp.replace(path)
+        except OSError:
+            pass  # a read-only cache folder costs time, not correctness
 
     def build_all(self) -> tuple[LodLevel, ...]:
         """Every level (benchmarks, tests)."""
@@ -181,47 +232,18 @@ def _groups(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
     return np.concatenate(source), np.concatenate(faces), np.concatenate(face_group), names
 
 
-def _rings(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
-    """CSR of the triangles around each vertex: triangles ``ring[start[v]:start[v + 1]]``."""
-    flat = faces.reshape(-1)
-    order = np.argsort(flat, kind="stable")
-    start = np.concatenate([[0], np.cumsum(np.bincount(flat, minlength=n_vertices))])
-    return order // 3, start
-
-
-def _closest_distance(points: np.ndarray, candidates: list[np.ndarray], rings, faces, vertices,
-                      chunk: int = 400_000) -> np.ndarray:
-    """Distance from each point to the nearest triangle of the rings of its candidate vertices
-    (each array of ``candidates``: one candidate vertex per point), metres."""
-    from trimesh.triangles import closest_point
-
-    ring, start = rings
-    best = np.full(len(points), np.inf)
-    for cand in candidates:
-        counts = start[cand + 1] - start[cand]
-        point_of = np.repeat(np.arange(len(points)), counts)
-        first = np.repeat(start[cand], counts)
-        within = np.arange(point_of.size) - np.repeat(np.cumsum(counts) - counts, counts)
-        tris = ring[first + within]
-        for lo in range(0, point_of.size, chunk):
-            p, t = point_of[lo:lo + chunk], tris[lo:lo + chunk]
-            d = np.linalg.norm(closest_point(vertices[faces[t]], points[p]) - points[p], axis=1)
-            np.minimum.at(best, p, d)
-    return best
-
-
-def _exact_distance(points: np.ndarray, upper: np.ndarray, triangles: np.ndarray, centroids, radii, tree,
-                    big: np.ndarray, small_radius: float) -> np.ndarray:
+def _exact_distance(points: np.ndarray, upper: np.ndarray, triangles: np.ndarray, small: np.ndarray, tree,
+                    small_radius: float, big: np.ndarray) -> np.ndarray:
     """Exact distance from each point to the triangle soup (T, 3, 3), metres, given an upper bound
-    of it: against the triangles whose centroid lies within ``upper + small_radius`` (every
-    triangle of circumradius <= ``small_radius``, found through ``tree`` over their centroids) and
-    against every larger triangle (``big``) whose bounding box lies within ``upper``."""
+    of it: against the triangles ``small`` (circumradius <= ``small_radius``, ``tree`` over their
+    centroids) whose centroid lies within ``upper + small_radius``, and against the larger ones
+    (``big``) whose bounding box lies within ``upper``."""
     from trimesh.triangles import closest_point
 
     lists = tree.query_ball_point(points, upper + small_radius)
     counts = np.fromiter((len(x) for x in lists), np.int64, len(lists))
     point_of = np.repeat(np.arange(len(points)), counts)
-    tri = np.fromiter((t for x in lists for t in x), np.int64, int(counts.sum()))
+    tri = small[np.fromiter((t for x in lists for t in x), np.int64, int(counts.sum()))]
     if big.size:
         lo, hi = triangles[big].min(axis=1), triangles[big].max(axis=1)
         box = np.linalg.norm(np.maximum(np.maximum(lo[None] - points[:, None], points[:, None] - hi[None]), 0.0), axis=2)
@@ -234,17 +256,24 @@ def _exact_distance(points: np.ndarray, upper: np.ndarray, triangles: np.ndarray
     return exact
 
 
-def _max_distance(points: np.ndarray, upper: np.ndarray, triangles: np.ndarray, batch: int = 256) -> float:
-    """The largest exact distance from ``points`` to the triangle soup ``triangles`` (T, 3, 3),
-    metres, given an upper bound ``upper`` of each point's distance: points are made exact in
-    decreasing order of their bound until no remaining bound exceeds the largest exact distance."""
+def _one_sided(samples: np.ndarray, vertices: np.ndarray, faces: np.ndarray, batch: int = 256) -> float:
+    """Largest distance from ``samples`` to the surface (``vertices``, ``faces``), metres, exact:
+    each sample's distance to the :data:`NEAREST_TRIANGLES` triangles of nearest centroid bounds
+    it; samples are then made exact in decreasing order of that bound until no remaining bound
+    exceeds the largest exact distance found."""
     from scipy.spatial import cKDTree
+    from trimesh.triangles import closest_point
 
+    triangles = vertices[faces]
     centroids = triangles.mean(axis=1)
+    k = min(NEAREST_TRIANGLES, len(faces))
+    near = cKDTree(centroids).query(samples, k=k)[1].reshape(len(samples), k)
+    upper = np.full(len(samples), np.inf)
+    for column in near.T:
+        upper = np.minimum(upper, np.linalg.norm(closest_point(triangles[column], samples) - samples, axis=1))
     radii = np.linalg.norm(triangles - centroids[:, None], axis=2).max(axis=1)
-    small_radius = float(np.percentile(radii, 99.0))
-    big = np.flatnonzero(radii > small_radius)
-    small = np.flatnonzero(radii <= small_radius)
+    small_radius = float(np.percentile(radii, 99.0))  # the few larger triangles are tested by box
+    small, big = np.flatnonzero(radii <= small_radius), np.flatnonzero(radii > small_radius)
     tree = cKDTree(centroids[small])
     order = np.argsort(-upper)
     best = 0.0
@@ -253,40 +282,12 @@ def _max_distance(points: np.ndarray, upper: np.ndarray, triangles: np.ndarray, 
         chosen = chosen[upper[chosen] > best]
         if chosen.size == 0:
             break
-        exact = _exact_distance(points[chosen], upper[chosen], triangles, centroids, radii, _Remap(tree, small),
-                                big, small_radius)
+        exact = _exact_distance(samples[chosen], upper[chosen], triangles, small, tree, small_radius, big)
         best = max(best, float(exact.max()))
     return best
 
 
-class _Remap:
-    """A cKDTree over a subset of the triangles whose ball queries answer triangle indices."""
-
-    def __init__(self, tree, index: np.ndarray):
-        self.tree, self.index = tree, index
-
-    def query_ball_point(self, points, r):
-        return [self.index[np.asarray(x, np.int64)] for x in self.tree.query_ball_point(points, r)]
-
-
-def _one_sided(samples: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> float:
-    """Largest distance from ``samples`` to the surface (``vertices``, ``faces``), metres: a first
-    bound from the :data:`NEAREST_TRIANGLES` triangles whose centroids are nearest each sample,
-    then exact where that bound could be the largest."""
-    from scipy.spatial import cKDTree
-    from trimesh.triangles import closest_point
-
-    triangles = vertices[faces]
-    k = min(NEAREST_TRIANGLES, len(faces))
-    _, near = cKDTree(triangles.mean(axis=1)).query(samples, k=k)
-    near = near.reshape(len(samples), k)
-    upper = np.full(len(samples), np.inf)
-    for column in near.T:
-        upper = np.minimum(upper, np.linalg.norm(closest_point(triangles[column], samples) - samples, axis=1))
-    return _max_distance(samples, upper, triangles)
-
-
-def _hausdorff(orig_v, orig_f, simp_v, simp_f, mapping) -> float:
+def _hausdorff(orig_v, orig_f, simp_v, simp_f) -> float:
     """Two-sided Hausdorff distance (metres) sampled at the original vertices and at the
     simplified vertices and triangle centroids (module doc)."""
     forward = _one_sided(orig_v, simp_v, simp_f)
@@ -295,7 +296,8 @@ def _hausdorff(orig_v, orig_f, simp_v, simp_f, mapping) -> float:
 
 
 def simplify(mesh: Mesh, target_triangles: int) -> LodLevel:
-    """``mesh`` simplified to about ``target_triangles`` by quadric edge collapse (module doc).
+    """``mesh`` simplified to about ``target_triangles`` by quadric edge collapse, with its
+    measured error (module doc).
 
     Parameters
     ----------
@@ -309,6 +311,12 @@ def simplify(mesh: Mesh, target_triangles: int) -> LodLevel:
     MeshError
         Empty, non-finite or over :data:`MAX_TRIANGLES` (the message names the mesh and why).
     """
+    out, measure = _simplified(mesh, target_triangles)
+    return LodLevel(out, measure())
+
+
+def _simplified(mesh: Mesh, target_triangles: int):
+    """The simplified mesh and a function that measures its error (metres; the costly part)."""
     import fast_simplification
 
     _check(mesh)
@@ -332,6 +340,10 @@ def simplify(mesh: Mesh, target_triangles: int) -> LodLevel:
         np.add.at(out, mapping, values)
         return out / np.maximum(np.bincount(mapping, minlength=k), 1)[:, None]
 
+    # the mean normal of the collapsed vertices stands for their whole patch, which is what the
+    # interpolation across the larger triangles needs (the full mesh's normal at the vertex's own
+    # position, interpolated from the original triangles, was measured worse: traffic car-pixel
+    # mean ΔE00 0.24 against 0.21 at 1280x720, 0.56 against 0.49 at 640x360)
     normals = mean(np.asarray(mesh.normals, np.float64)[source])
     length = np.linalg.norm(normals, axis=1)
     fold = length < MIN_MEAN_NORMAL
@@ -359,11 +371,11 @@ def simplify(mesh: Mesh, target_triangles: int) -> LodLevel:
         if name in parts:  # a part with painted and unpainted triangles: one range over both groups
             first = parts[name][0]
         parts[name] = (int(first), int(end))
-    error = _hausdorff(np.asarray(mesh.positions, np.float64)[source], faces, new_points, new_faces, mapping)
     out = make_mesh(f"{mesh.name}-qem{len(new_faces)}", new_points, normals, new_faces, painted=np.where(painted > 0.5, 1.0, 0.0),
                     base_colour=base_colour, parts=parts, paint_rule=mesh.paint_rule,
                     repairs=(*mesh.repairs, f"quadric simplification {n} -> {len(new_faces)} triangles"))
-    return LodLevel(out, error)
+    original = np.asarray(mesh.positions, np.float64)[source]
+    return out, lambda: _hausdorff(original, faces, new_points, new_faces)
 
 
 def _vertex_groups(faces: np.ndarray, face_group: np.ndarray, n_vertices: int) -> np.ndarray:

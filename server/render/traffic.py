@@ -8,11 +8,14 @@ its LOD tier chosen by :func:`server.render.lod.resolve_tier` from its own proje
 
 The passes shade in world space and have no model-matrix uniform, so each car is uploaded once
 as a world-space copy of the built-in car (an instanced draw would need a per-instance transform
-in every shader). With ``geometry='auto'`` a car is drawn from a coarse copy made by vertex clustering
-(:func:`cluster_decimate`) with the largest cell in :data:`CLUSTER_CELLS_M` that spans at most
-:data:`CLUSTER_MAX_PX` pixels at the car: without it a car 300 m away costs the full car's ~105k
+in every shader). With ``geometry='auto'`` a car is drawn from a level of the car's LOD chain
+(:func:`server.render.simplify.lod_chain`: quadric edge collapse, each level with its measured
+geometric error): the coarsest level whose error spans at most :data:`GEOMETRY_MAX_ERROR_PX`
+pixels at the car's nearest point. Without it a car 300 m away costs the full car's ~105k
 triangles of vertex work, as much as a near one (docs/renderer.md, 'Where the time goes'), and
-the shading tiers of lod.py alone cannot make a road of cars cheap.
+the shading tiers of lod.py alone cannot make a road of cars cheap. Cars whose bounding sphere
+lies outside the view frustum are not drawn (exact; on the benchmark's road every car is in view,
+so it saves nothing there, but a camera turned off the road draws only what it sees).
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ NEAR_PLANE_M = 0.5
 #: A car is drawn from the coarsest level of the quadric-simplified chain (server/render/simplify.py)
 #: whose measured geometric error (two-sided Hausdorff distance to the full car, metres) spans at
 #: most this many pixels at the nearest point of the car's bounding sphere. MEASURED_BELOW.
-GEOMETRY_MAX_ERROR_PX = 1.0
+GEOMETRY_MAX_ERROR_PX = 0.5
 #: Paints of the traffic: solids, metallics, pearls, a colour shift.
 TRAFFIC_PAINTS = ("silver-metallic", "blue-metallic", "red-solid", "white-pearl", "black-solid", "candy-red",
                   "merl-colour-shift", "midnight-blue")

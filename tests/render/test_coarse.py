@@ -1,5 +1,6 @@
-"""The interactive tier's vertex-clustered car (renderer.coarse_mesh): fewer triangles, the same
-car on screen (coverage, colour) within a bound stated in ΔE00; never in the still tier."""
+"""The interactive tier's simplified car (renderer.coarse_mesh, a level of the quadric LOD chain):
+fewer triangles, the same car on screen (coverage, colour) within a bound stated in ΔE00; never
+in the still tier."""
 
 from __future__ import annotations
 
@@ -18,14 +19,14 @@ def test_interactive_tier_draws_a_coarser_car_still_tier_the_full_one(renderer):
     assert full == renderer.mesh("car").triangles
     renderer.render(STATE, quality="interactive")
     assert renderer.last_mesh_triangles < 0.8 * full, "the interactive tier drew the full car"
-    # where no ladder cell fits the pixel bound (close up, or a tiny bound) the full mesh comes back
-    bound = renderer.interactive_cluster_px
-    renderer.interactive_cluster_px = 0.01
+    # where no level's error fits the pixel bound (close up, or a tiny bound) the full mesh comes back
+    bound = renderer.interactive_max_error_px
+    renderer.interactive_max_error_px = 0.01
     try:
         renderer.render(STATE, quality="interactive")
         assert renderer.last_mesh_triangles == full
     finally:
-        renderer.interactive_cluster_px = bound
+        renderer.interactive_max_error_px = bound
 
 
 def test_coarse_car_covers_the_same_pixels_in_the_same_colours(renderer):
@@ -35,10 +36,11 @@ def test_coarse_car_covers_the_same_pixels_in_the_same_colours(renderer):
     car = renderer.render_linear(STATE, SIZE)[..., 3] > 0.5
     lab_full, lab_coarse = colorimetry.display_to_lab(full), colorimetry.display_to_lab(coarse)
     dE = colorimetry.delta_E_2000(lab_full, lab_coarse)[car]
-    # the cluster cell (<= 3 px) moves silhouettes and the edges of the sharp softbox reflections;
-    # most of the car is unchanged and its mean colour holds (measured at 320x180, 4 cm cell:
-    # mean colour ΔE00 1.1)
-    assert np.median(dE) < 1.0, f"median ΔE00 {np.median(dE):.2f} on car pixels"
-    assert dE.mean() < 5.0, f"mean ΔE00 {dE.mean():.2f} on car pixels"
+    # the level's geometric error (<= 1 px) hardly moves silhouettes; the larger triangles
+    # interpolate normals over longer spans, which moves the edges of the sharp softbox
+    # reflections; most of the car is unchanged and its mean colour holds (measured at 320x180,
+    # 26,236 triangles: median 0.0, mean 1.0, mean colour ΔE00 0.08)
+    assert np.median(dE) < 0.5, f"median ΔE00 {np.median(dE):.2f} on car pixels"
+    assert dE.mean() < 2.0, f"mean ΔE00 {dE.mean():.2f} on car pixels"
     mean_dE = colorimetry.delta_E_2000(lab_full[car].mean(axis=0), lab_coarse[car].mean(axis=0))
-    assert mean_dE < 2.0, f"the car's mean colour moved by ΔE00 {mean_dE:.2f}"
+    assert mean_dE < 0.5, f"the car's mean colour moved by ΔE00 {mean_dE:.2f}"

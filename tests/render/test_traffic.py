@@ -8,8 +8,7 @@ import pytest
 
 from server.bench.common import delta_E_stats, display
 from server.render.mesh import builtin_mesh
-from server.render.traffic import (FAR_CAR_M, NEAR_CAR_M, TrafficRenderer, TrafficScene, build_traffic,
-                                   cluster_decimate)
+from server.render.traffic import FAR_CAR_M, NEAR_CAR_M, CarInstance, TrafficRenderer, TrafficScene, build_traffic
 
 SIZE = (192, 108)
 
@@ -24,23 +23,46 @@ def test_build_traffic_places_cars_on_the_road():
         build_traffic(0)
 
 
-def test_cluster_decimate_keeps_the_shape():
-    car = builtin_mesh("car")
-    coarse = cluster_decimate(car, 0.1)
-    assert coarse.indices.size < car.indices.size / 4
-    lo, hi = (np.asarray(b) for b in car.bounds)
-    clo, chi = (np.asarray(b) for b in coarse.bounds)
-    assert np.abs(clo - lo).max() < 0.1 and np.abs(chi - hi).max() < 0.1, "bounds move by under one cell"
-    assert np.allclose(np.linalg.norm(coarse.normals, axis=1), 1.0, atol=1e-4)
-    with pytest.raises(ValueError, match="cell_m"):
-        cluster_decimate(car, 0.0)
+def test_far_cars_get_coarser_levels_and_fewer_triangles(renderer):
+    """Geometry 'auto' draws each car from the LOD chain: the level never gets finer with
+    distance, the near car is not drawn from the coarsest level and the far ones are simplified."""
+    scene = build_traffic(30, seed=2)
+    traffic = TrafficRenderer(renderer, scene)
+    try:
+        traffic.render(SIZE, "auto", "auto")
+        levels, auto_triangles = list(traffic.last_levels), traffic.last_triangles
+        traffic.render(SIZE, "auto", "full")
+        full_triangles = traffic.last_triangles
+    finally:
+        traffic.release()
+    eye = scene.camera.eye()
+    order = np.argsort([np.linalg.norm(np.asarray(c.position_m) - eye) for c in scene.cars])
+    by_distance = [levels[i] for i in order]
+    assert all(a <= b for a, b in zip(by_distance, by_distance[1:])), by_distance
+    assert by_distance[-1] > 0 and by_distance[0] < len(traffic.chain.levels) - 1
+    assert auto_triangles < full_triangles / 3
+
+
+def test_cars_outside_the_view_are_culled_without_changing_the_frame(renderer):
+    scene = TrafficScene(cars=[CarInstance((0.0, 0.0, 10.0), 0.0, "red-solid"),
+                               CarInstance((0.0, 0.0, -10.0), 0.0, "blue-metallic"),  # behind the driver
+                               CarInstance((60.0, 0.0, 20.0), 0.0, "white-pearl")])  # far off to the left
+    traffic = TrafficRenderer(renderer, scene)
+    try:
+        culled = traffic.render_linear(SIZE, "auto", "auto")
+        assert traffic.last_culled == 2 and traffic.last_levels[1:] == [-1, -1]
+        traffic.cull_outside = False
+        drawn = traffic.render_linear(SIZE, "auto", "auto")
+        assert traffic.last_culled == 0
+    finally:
+        traffic.release()
+    assert (culled[..., 3] > 0.5).sum() > 100
+    assert np.array_equal(culled, drawn)
 
 
 def test_one_car_lands_where_placed(renderer):
     """A single car straight ahead covers the centre of the frame; moved to -X (the driver's
     right: +X is left looking down +Z with +Y up) it covers the right half only."""
-    from server.render.traffic import CarInstance
-
     for x, side in ((0.0, "centre"), (-1.75, "right")):
         scene = TrafficScene(cars=[CarInstance((x, 0.0, 8.0), 0.0, "red-solid")])
         traffic = TrafficRenderer(renderer, scene)
