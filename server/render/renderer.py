@@ -39,7 +39,12 @@ from .passes.surface import SurfacePass
 INTERACTIVE_SCALE = 0.5
 #: Interactive tier geometry: the car is drawn from the coarsest level of its quadric-simplified
 #: LOD chain (server/render/simplify.py) whose measured geometric error spans at most this many
-#: pixels at the nearest point of the car. MEASURED_INTERACTIVE. 0 or None: always the full mesh.
+#: pixels at the nearest point of the car. Measured against the full mesh in the same tier
+#: (2-core CPU, llvmpipe; docs/renderer.md, LOD): 1 px gives 26,236 of 104,946 triangles at the
+#: default camera (1280x720 and 500x500 viewports, 12 m, grid of 2) at car-pixel mean ΔE00
+#: 0.9-1.1, where vertex clustering at 3 px had 34,792-65,426 triangles at 2.4-3.4; 0.5 px doubles
+#: the triangles near the car (52,472; mean 0.35), 2-3 px quarters them at mean 2-4.
+#: 0 or None: always the full mesh.
 INTERACTIVE_MAX_ERROR_PX = 1.0
 #: Meshes below this many triangles are never simplified: the sphere (20,480) and the panel (8,192)
 #: cost little vertex work, and the accuracy tests compare the sphere's interactive frame exactly.

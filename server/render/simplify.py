@@ -110,7 +110,11 @@ class LodChain:
     mesh : Mesh
         Level 0.
     build_s : float
-        Wall time spent building levels so far, seconds.
+        Wall time spent building levels so far, seconds (measuring included).
+    measure_s : float
+        Of which measuring errors that were not in the error cache, seconds.
+    measured : int
+        Levels whose error was measured here (the others came from the cache).
     """
 
     def __init__(self, mesh: Mesh, fractions=LEVEL_FRACTIONS):
@@ -121,6 +125,8 @@ class LodChain:
         self._ended = False
         self._errors: dict[str, float] | None = None
         self.build_s = 0.0
+        self.measure_s = 0.0
+        self.measured = 0
 
     @property
     def levels(self) -> tuple[LodLevel, ...]:
@@ -138,7 +144,10 @@ class LodChain:
             simplified, measure = _simplified(self.mesh, target)
             errors = self._cached_errors()
             if str(target) not in errors:
+                t1 = time.perf_counter()
                 errors[str(target)] = measure()
+                self.measure_s += time.perf_counter() - t1
+                self.measured += 1
                 self._store_errors(errors)
             level = LodLevel(simplified, float(errors[str(target)]))
             self.build_s += time.perf_counter() - t0
