@@ -3,7 +3,7 @@
 Garland & Heckbert 1997, "Surface Simplification Using Quadric Error Metrics": edges collapse in
 order of the squared distance of the merged vertex to the planes of the triangles it stands for,
 so a smooth, over-tessellated body (the built-in car's ~2 cm triangles on 0.5 m radii: 0.1 mm
-sagitta) loses most of its triangles at sub-millimetre deviation, where vertex clustering
+sagitta) loses half its triangles at 1.7 mm and three quarters at 4.7 mm, where vertex clustering
 (Rossignac & Borrel 1993) cannot merge anything below its cell size. The collapses are made by
 the ``fast-simplification`` package (Fast Quadric Mesh Simplification, sp4cerat); this module
 keeps the mesh's contract around it:

@@ -98,7 +98,9 @@ def test_attributes_survive(car_chain):
         assert np.isfinite(mesh.normals).all() and np.allclose(length, 1.0, atol=1e-5)
         assert set(np.unique(mesh.painted)) <= {0.0, 1.0}
         assert np.isfinite(mesh.base_colour).all() and (mesh.base_colour >= 0).all() and (mesh.base_colour <= 1).all()
-        assert int(mesh.indices.max()) < mesh.vertex_count()
+        tri = np.asarray(mesh.indices)
+        assert int(tri.max()) < mesh.vertex_count()
+        assert ((tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])).all(), "degenerate triangle"
         # painted stays painted: the painted area within 3 % at every level whose error is under
         # 5 cm (those drawn where a car spans more than ~20 px), within 10 % at the coarsest
         tolerance = 0.03 if level.error_m < 0.05 else 0.10
