@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
              "levels_measured": traffic.chain.measured,
              "levels": [{"triangles": lv.triangles, "error_mm": round(lv.error_m * 1000.0, 3)} for lv in levels]}
     print(f"LOD chain of the car, built in {chain['build_s']} s ({chain['levels_measured']} level errors measured in "
-          f"{chain['measure_s']} s, the others from the error cache): "
+          f"{chain['measure_s']} s, the rest from the error cache): "
           + ", ".join(f"{lv['triangles']} tri / {lv['error_mm']} mm" for lv in chain["levels"]), flush=True)
     # every timed variant: (label, lod, geometry, culling, error limit px)
     variants = [(label, lod_mode, geometry, cull, GEOMETRY_MAX_ERROR_PX) for label, lod_mode, geometry, cull in MODES]
@@ -168,13 +168,14 @@ def run(args: argparse.Namespace) -> int:
     sizes = [args.size, *args.error_sizes]
     md = "\n".join([
         "# Traffic (the paper's sec. 3.4)", "",
-        f"{len(scene.cars)} cars at 5-300 m, {args.size}; {common.machine_line(info)}; medians of {max(3, args.repeats)} frames "
-        f"timed round-robin. Command: `{command}`.", "", table, "",
+        f"{len(scene.cars)} cars at 5-300 m, {args.size}; {common.machine_line(info)} at the start, "
+        f"{info['load_average_1min_end']} at the end (the machine is shared: read ratios, not absolute rates); "
+        f"medians of {max(3, args.repeats)} frames timed round-robin. Command: `{command}`.", "", table, "",
         f"Target: automatic >= 3x all full at mean ΔE00 <= 1.0: speed-up {speedup:.2f}x, mean ΔE00 "
         f"{target['mean_dE_image']} -> {'met' if target['met'] else 'missed'}.", "",
         f"LOD chain of the car (quadric simplification, server/render/simplify.py; built in {chain['build_s']} s, "
-        f"{chain['levels_measured']} of {len(levels) - 1} level errors measured in {chain['measure_s']} s, the others read "
-        "from the error cache; error: sampled two-sided Hausdorff distance to the full car):", "",
+        f"{chain['levels_measured']} of {len(levels) - 1} level errors measured in {chain['measure_s']} s (the rest read "
+        "from the error cache); error: sampled two-sided Hausdorff distance to the full car):", "",
         common.markdown_table(["level", "triangles", "error mm"],
                               [[i, lv["triangles"], lv["error_mm"]] for i, lv in enumerate(chain["levels"])]), "",
         f"Geometric error limit (pixels a level's error may span at the car's nearest point; default {GEOMETRY_MAX_ERROR_PX:g}; "
