@@ -232,6 +232,7 @@ class Renderer:
         #: Pixels the geometric error of the interactive tier's coarse car may span (0: full mesh).
         self.interactive_max_error_px = INTERACTIVE_MAX_ERROR_PX
         self._coarse: dict[tuple[str, int], MeshGPU] = {}
+        self._chains: dict[str, object] = {}  # mesh name -> simplify.LodChain
         self.last_mesh_triangles = 0  # triangles of the mesh the last frame drew
         check_gl(ctx, "Renderer()")
 
@@ -282,6 +283,7 @@ class Renderer:
         for mesh in [*self._meshes.values(), *self._coarse.values()]:
             mesh.release()
         self._coarse.clear()
+        self._chains.clear()
         for env in self._environments.values():
             env.release()
         self._meshes.clear()
@@ -362,7 +364,9 @@ class Renderer:
         nearest = max(float(np.linalg.norm(state.camera.eye() - mesh.centre)) - mesh.radius, 1e-3)
         ppm = max(lod.pixels_per_metre(nearest, effective_fov_deg(state.camera.fov_deg, c.viewport[2] / max(c.viewport[3], 1)),
                                        c.viewport[3]) for c in cells)
-        chain = lod_chain(self._mesh_source(state.mesh))
+        chain = self._chains.get(state.mesh)
+        if chain is None:  # a file mesh is read again by each _mesh_source call: keep its chain by name
+            chain = self._chains[state.mesh] = lod_chain(self._mesh_source(state.mesh))
         level = chain.level_for(ppm, self.interactive_max_error_px)
         if level == 0:
             return mesh
