@@ -202,10 +202,6 @@ class LodChain:
             index += 1
         return index
 
-    def mesh_for(self, pixels_per_metre: float, max_error_px: float) -> Mesh:
-        """The mesh of :meth:`level_for`."""
-        return self._levels[self.level_for(pixels_per_metre, max_error_px)].mesh
-
 
 def _check(mesh: Mesh) -> None:
     n = mesh.triangle_count()
