@@ -75,9 +75,11 @@ def _worker_main(conn, renderer_spec: str) -> None:  # runs in the child process
                     renderer.release_paints(list(new_paints))
                     paints.update({pid: parse_paint(text) for pid, text in new_paints.items()})
                 t0 = time.perf_counter()
-                rgb = np.ascontiguousarray(renderer.render(SceneState.model_validate_json(state_json), quality=quality))
+                state = SceneState.model_validate_json(state_json)
+                rgb = np.ascontiguousarray(renderer.render(state, quality=quality))
                 conn.send(("frame", (rgb.shape, str(rgb.dtype), time.perf_counter() - t0)))
                 conn.send_bytes(memoryview(rgb).cast("B"))
+                _prepare_when_idle(conn, renderer, state)
             elif op == "release_paints":
                 renderer.release_paints(payload)
                 for pid in payload or list(paints):
@@ -89,6 +91,19 @@ def _worker_main(conn, renderer_spec: str) -> None:  # runs in the child process
                 break
         except Exception as exc:  # reported to the caller; the child goes on serving
             conn.send(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))
+
+
+def _prepare_when_idle(conn, renderer, state: SceneState) -> None:
+    """With no job waiting, let the renderer build what the next interactive frame of ``state``
+    needs (``Renderer.prepare``: the coarse car's LOD levels). A failure here is logged, never
+    sent: every request gets exactly one answer, and the frame it asked for was sent."""
+    prepare = getattr(renderer, "prepare", None)
+    if prepare is None or conn.poll(0):
+        return
+    try:
+        prepare(state)
+    except Exception:  # the interactive frame will meet (and report) the same fault itself
+        log.exception("preparing the interactive tier failed")
 
 
 class RendererProxy:

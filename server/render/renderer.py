@@ -377,6 +377,15 @@ class Renderer:
             self._coarse[key] = MeshGPU(self.ctx, chain.level(level).mesh)
         return self._coarse[key]
 
+    def prepare(self, state: SceneState) -> MeshGPU:
+        """Build now what the interactive tier of ``state`` draws (the coarse car: levels of the
+        mesh's LOD chain, whose first build on a machine measures their errors, seconds for the
+        built-in car), so the first drag after a still frame does not wait for it. The render
+        process calls it between jobs (server/api/gl_worker.py); it is a lookup once built."""
+        size = self.frame_size(state, "interactive")
+        cells = layout_cells(state.layout.kind, len(state.paints), size[0], size[1], state.layout.divider)
+        return self.coarse_mesh(state, self.mesh(state.mesh), cells)
+
     def _draw(self, state: SceneState, size: tuple[int, int], samples: int, labels: bool,
               direct: bool = False, coarse: bool = False) -> Targets:
         """Draw every cell of ``state``; ``direct`` asks for display sRGB written by the surfaces
