@@ -34,7 +34,7 @@ class Settings(BaseSettings):
 
     # frames
     frame_quality_interactive: int = Field(70, ge=1, le=100, description="JPEG quality while the user drags")
-    frame_quality_still: int = Field(92, ge=1, le=100, description="JPEG quality of the still frame")
+    frame_quality_still: int = Field(95, ge=1, le=100, description="JPEG quality of the still frame")
     interactive_scale: float = Field(0.5, gt=0.0, le=1.0, description="frame side scale of the interactive tier")
     still_delay_ms: float = Field(
         60.0, ge=0.0, description="idle time after the last input before the still frame (60: bench stream, N = 1)"

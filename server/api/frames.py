@@ -72,9 +72,9 @@ def encode_jpeg(rgb: np.ndarray, quality: int, subsampling: str = "420") -> byte
     """(H, W, 3) uint8 sRGB -> baseline JPEG.
 
     ``subsampling`` '420' while the user drags (half the bytes of 4:4:4 for a car on grey);
-    the still frame uses '444': on the car at 1280x720, quality 92, it takes the still frame's
-    p95 ΔE00 against the reference from 2.91 to 2.35 for 31% more bytes
-    (docs/speed-error.md, `python -m server bench pareto`).
+    the still frame uses '444' at quality 95 (``Settings.frame_quality_still``): on the car at
+    1280x720 its p95 ΔE00 against the supersampled reference is 2.78, against 2.96 at quality 92
+    and 3.58 at 92 with 4:2:0 (docs/speed-error.md section 2, ``python -m server bench pareto``).
     """
     return simplejpeg.encode_jpeg(
         np.ascontiguousarray(rgb[..., :3]), quality=quality, colorspace="RGB", colorsubsampling=subsampling

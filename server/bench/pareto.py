@@ -52,9 +52,10 @@ CAMERAS = {
 }
 #: The product's defaults (table.DEFAULT_RESOLUTION, SceneState, Renderer, settings,
 #: api/frames.py): the still frame (scale 1, 4x MSAA, JPEG 92 4:4:4) and the interactive frame
-#: (scale 0.5, no AA, the coarse car, JPEG 70 4:2:0).
+#: (scale 0.5, no AA, the coarse car, JPEG 70 4:2:0). The still frame's quality was 92 until
+#: this study showed 95 on the front and 92 off it (docs/speed-error.md section 2).
 DEFAULT = {"parametrisation": "hd", "resolution": 256, "light_mode": "explicit", "environment": "cube",
-           "passes": "single", "lod": "auto", "scale": 1.0, "samples": 4, "jpeg": 92, "subsampling": "444",
+           "passes": "single", "lod": "auto", "scale": 1.0, "samples": 4, "jpeg": 95, "subsampling": "444",
            "coarse": False}
 INTERACTIVE = {**DEFAULT, "scale": 0.5, "samples": 1, "jpeg": 70, "subsampling": "420", "coarse": True}
 
@@ -71,11 +72,11 @@ def configurations(quick: bool = False) -> list[tuple[str, dict]]:
     out += [("environment sphere map", {**DEFAULT, "environment": "sphere"}), ("multi-pass", {**DEFAULT, "passes": "multi"})]
     out += [(f"lod {t}", {**DEFAULT, "lod": t}) for t in ("full", "no-peel", "merged")]
     out += [(f"scale {s} no AA", {**DEFAULT, "scale": s, "samples": 1}) for s in (0.5, 0.75, 1.0)]
-    out += [(f"jpeg {q}", {**DEFAULT, "jpeg": q}) for q in (50, 70, 85, 95)]
+    out += [(f"jpeg {q}", {**DEFAULT, "jpeg": q}) for q in (50, 70, 85, 92)]
     out += [(f"interactive jpeg {q}", {**INTERACTIVE, "jpeg": q}) for q in (50, 92)]
     out += [("interactive full car", {**INTERACTIVE, "coarse": False})]
     # the still frame's chroma subsampling (api/frames.py: 4:4:4) against 4:2:0, and no JPEG at all
-    out += [("jpeg 92 4:2:0", {**DEFAULT, "subsampling": "420"}), ("no JPEG", {**DEFAULT, "jpeg": None})]
+    out += [("jpeg 95 4:2:0", {**DEFAULT, "subsampling": "420"}), ("no JPEG", {**DEFAULT, "jpeg": None})]
     return out
 
 
@@ -86,9 +87,34 @@ def interior(mask: np.ndarray, band_px: int) -> np.ndarray:
     return ndimage.binary_erosion(mask, iterations=band_px) if band_px > 0 else mask
 
 
-def pareto_front(points: list[tuple[float, float]]) -> list[bool]:
-    """True for each (time, error) no other point beats in both (lower is better in each)."""
-    return [not any((t2 <= t and e2 <= e) and (t2 < t or e2 < e) for t2, e2 in points) for t, e in points]
+#: Differences the measurement cannot resolve: identical configurations timed in the two passes
+#: differ by up to a few percent on the quiet machine (the same render as the still default, timed
+#: as 'lod no-peel', came out 0-2 % apart), and repeated ΔE00 figures agree to ~0.01. A point
+#: dominates another only where it is better by more than this in some objective.
+NOISE = {"total_ms": ("relative", 0.05), "p95": ("absolute", 0.05), "jpeg_kB": ("relative", 0.02)}
+
+
+def _margin(key: str, value: float) -> float:
+    kind, size = NOISE[key]
+    return size * abs(value) if kind == "relative" else size
+
+
+def dominates(a: dict, b: dict, keys: tuple[str, ...]) -> bool:
+    """``a`` is no worse than ``b`` within the noise in every objective of ``keys`` and better by
+    more than the noise in at least one (lower is better; epsilon-dominance, Laumanns et al. 2002)."""
+    return (all(a[k] <= b[k] + _margin(k, b[k]) for k in keys)
+            and any(a[k] < b[k] - _margin(k, b[k]) for k in keys))
+
+
+def pareto_front(rows: list[dict], keys: tuple[str, ...] = ("total_ms", "p95")) -> list[bool]:
+    """True for each row no other row dominates (:func:`dominates`) in ``keys``."""
+    return [not any(other is not row and dominates(other, row, keys) for other in rows) for row in rows]
+
+
+def deliverable(row: dict) -> bool:
+    """A frame the server could send: JPEG-encoded ('no JPEG', 2.8 MB a 720p frame, is the
+    renderer's own floor, shown beside the front but not on it)."""
+    return row.get("jpeg") is not None
 
 
 def add_parser(subparsers) -> None:
@@ -187,6 +213,10 @@ class _Bench:
         return {metric: common.delta_E_stats(frame, expected, mask) for metric, mask in masks.items()}
 
 
+def _mark(on: bool | None) -> str:
+    return "reference" if on is None else ("yes" if on else "")
+
+
 def _plot(rows: list[dict], path) -> None:
     import matplotlib
 
@@ -196,12 +226,17 @@ def _plot(rows: list[dict], path) -> None:
     fig, ax = plt.subplots(figsize=(9, 6))
     for r in rows:
         on = r["pareto"]
+        if on is None:  # not sent by the server: the renderer's own floor
+            ax.scatter(r["total_ms"], r["p95"], s=30, c="none", marker="s", edgecolors="0.3", zorder=2)
+            ax.annotate(f"{r['label']} ({r['jpeg_kB'] / 1000:.1f} MB a frame: not sent)", (r["total_ms"], r["p95"]),
+                        fontsize=6, xytext=(3, 2), textcoords="offset points")
+            continue
         colour = "tab:red" if r["label"].startswith("default") else ("tab:blue" if on else "0.6")
         ax.scatter(r["total_ms"], r["p95"], s=60 if on else 25, c=colour, marker="*" if r["label"].startswith("default") else "o",
                    zorder=3 if on else 2, edgecolors="k" if on else "none")
         ax.annotate(r["label"], (r["total_ms"], r["p95"]), fontsize=6, xytext=(3, 2), textcoords="offset points")
     front = sorted((r["total_ms"], r["p95"]) for r in rows if r["pareto"])
-    ax.plot(*zip(*front), "-", c="tab:blue", lw=1, label="Pareto front")
+    ax.plot(*zip(*front), "-", c="tab:blue", lw=1, label="Pareto front (JPEG frames; ties within the noise)")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("frame time at 1280x720 incl. JPEG, ms (median; 2-core CPU, llvmpipe)")
@@ -252,24 +287,33 @@ def run(args: argparse.Namespace) -> int:
         print(f"[{k + 1}/{len(configs)} {time.perf_counter() - start:5.0f} s] {label:<24} {row['total_ms']:8.1f} ms  "
               f"ΔE00 mean {stats['mean']:.3f} p95 {stats['p95']:.3f} max {stats['max']:.1f}; "
               f"interior p95 {inner['p95']:.3f}  ({tier})", flush=True)
-    for row, on in zip(rows, pareto_front([(r["total_ms"], r["p95"]) for r in rows])):
+    sent = [r for r in rows if deliverable(r)]
+    for row, on in zip(sent, pareto_front(sent)):
         row["pareto"] = on
-    for row, on in zip(rows, pareto_front([(r["total_ms"], r["interior"]["p95"]) for r in rows])):
+    for row, on in zip(sent, pareto_front(sent, ("total_ms", "p95", "jpeg_kB"))):
+        row["pareto_with_bytes"] = on
+    inner = [{"total_ms": r["total_ms"], "p95": r["interior"]["p95"]} for r in sent]
+    for row, on in zip(sent, pareto_front(inner)):
         row["interior"]["pareto"] = on
-    defaults = {r["label"]: r["pareto"] for r in rows if r["label"].startswith("default")}
+    for row in rows:
+        if not deliverable(row):
+            row["pareto"] = row["pareto_with_bytes"] = row["interior"]["pareto"] = None
+    defaults = {r["label"]: {"time, p95": r["pareto"], "time, p95, bytes": r["pareto_with_bytes"]}
+                for r in rows if r["label"].startswith("default")}
     print("defaults on the Pareto front:", defaults, flush=True)
     info["load_average_1min_end"] = common.machine()["load_average_1min"]
     command = "python -m server bench pareto" + (" --quick" if args.quick else "")
     payload = {"machine": info, "command": command, "time_size": TIME_SIZE, "error_size": ERROR_SIZE,
-               "reference_supersample": REFERENCE_SUPERSAMPLE, "edge_band_px": EDGE_BAND_PX, "paints": paints,
+               "reference_supersample": REFERENCE_SUPERSAMPLE, "edge_band_px": EDGE_BAND_PX,
+               "noise": {k: {"kind": kind, "size": size} for k, (kind, size) in NOISE.items()}, "paints": paints,
                "time_paint": TIME_PAINT, "defaults_on_front": defaults, "rows": rows}
     print("wrote", common.write_json(NAME, payload))
     table = common.markdown_table(
         ["configuration", "tier", "render ms", "JPEG ms", "total ms", "JPEG kB", "ΔE00 mean", "p95", "max", "worst p95",
-         "Pareto", "interior mean", "interior p95", "Pareto (interior)"],
+         "front", "front with bytes", "interior mean", "interior p95", "front (interior)"],
         [[r["label"], r["tier_at_1280x720"], r["ms_median"], r["jpeg_ms"], r["total_ms"], r["jpeg_kB"], r["mean"], r["p95"], r["max"],
-          r["p95_worst"], "yes" if r["pareto"] else "", r["interior"]["mean"], r["interior"]["p95"],
-          "yes" if r["interior"]["pareto"] else ""] for r in rows])
+          r["p95_worst"], _mark(r["pareto"]), _mark(r["pareto_with_bytes"]), r["interior"]["mean"], r["interior"]["p95"],
+          _mark(r["interior"]["pareto"])] for r in rows])
     md = "\n".join([
         "# Speed against error", "",
         f"{common.machine_line(info)}. Time: median render + readback of the car at {TIME_SIZE[0]}x{TIME_SIZE[1]} "
@@ -277,7 +321,10 @@ def run(args: argparse.Namespace) -> int:
         f"(mean over {', '.join(paints)} x car, sphere; after JPEG), the reference supersampled "
         f"{REFERENCE_SUPERSAMPLE}x{REFERENCE_SUPERSAMPLE} per pixel and box-filtered in linear light; ΔE00 mean / p95 / max "
         f"over every pixel paint covers (silhouettes included; the Pareto front is on this p95), and the interior metric "
-        f"over fully painted pixels more than {EDGE_BAND_PX} px from a silhouette. Command: `{command}`.", "",
+        f"over fully painted pixels more than {EDGE_BAND_PX} px from a silhouette. Fronts over the JPEG-encoded "
+        f"configurations (what the server can send), a point dominated only where another is better by more than the "
+        f"noise (5 % of time, 0.05 ΔE00 of p95, 2 % of bytes); 'front with bytes' adds the frame's size as a third "
+        f"objective. Command: `{command}`.", "",
         table, "", f"Defaults on the Pareto front: {defaults}.", "", "![pareto](../pareto.png)"])
     print("wrote", common.write_markdown(NAME, md))
     _plot(rows, common.DOCS / "pareto.png")

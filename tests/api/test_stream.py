@@ -129,7 +129,7 @@ def test_rapid_updates_coalesce_and_last_frame_shows_last_state(live):
     assert header.client_seq == 100 and header.quality == 1
     state = httpx.get(f"{live.http}/api/sessions/{sid}").json()
     assert state["state"]["camera"]["azimuth_deg"] == pytest.approx(180.0) and state["version"] == header.state_version
-    # the snapshot of that state is the same picture as the still frame (JPEG q92 against PNG)
+    # the snapshot of that state is the same picture as the still frame (JPEG q95 against PNG)
     png = httpx.get(f"{live.http}/api/sessions/{sid}/snapshot.png", timeout=60).content
     snapshot = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
     assert snapshot.shape == still.shape

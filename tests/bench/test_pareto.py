@@ -12,9 +12,17 @@ from server.bench.common import delta_E_stats
 SMALL = (128, 72)
 
 
-def test_pareto_front_keeps_only_undominated_points():
-    points = [(10.0, 3.0), (20.0, 1.0), (15.0, 3.5), (10.0, 3.0), (30.0, 1.0), (5.0, 9.0)]
-    assert pareto.pareto_front(points) == [True, True, False, True, False, True]
+def test_pareto_front_keeps_only_undominated_points_and_ties_within_the_noise():
+    def row(ms, p95, kB=50.0):
+        return {"total_ms": ms, "p95": p95, "jpeg_kB": kB}
+
+    rows = [row(10.0, 3.0), row(20.0, 1.0), row(15.0, 3.5), row(10.0, 3.0), row(30.0, 1.0), row(5.0, 9.0),
+            row(10.3, 2.98), row(100.0, 0.5, kB=3000.0)]
+    # (10.3, 2.98) is (10, 3) within the noise: neither pushes the other off
+    assert pareto.pareto_front(rows) == [True, True, False, True, False, True, True, True]
+    # bytes as a third objective: the big frame cannot dominate, and a smaller one can
+    assert pareto.pareto_front([row(10.0, 3.0), row(10.0, 3.0, kB=30.0)], ("total_ms", "p95", "jpeg_kB")) == [False, True]
+    assert not pareto.deliverable({"jpeg": None}) and pareto.deliverable({"jpeg": 70})
 
 
 def test_every_configuration_names_each_factor():
