@@ -35,7 +35,8 @@ WHERE_TESTED = {
     "duplicated and conflicting samples": "tests/paint/test_interpolate.py::test_duplicates_are_merged_and_conflicts_reported; "
                                           "tests/render/test_hardcases.py::test_continuous..[duplicated + conflicting]",
     "exposure extremes": "tests/paint/test_colorimetry.py::test_exposure_extremes_stay_bounded; tests/render/test_hardcases.py::test_exposure_extremes",
-    "camera inside the car": "tests/render/test_hardcases.py::test_extreme_cameras_every_mode[inside], ::test_continuous..[inside the car] (xfail: see OPEN)",
+    "camera inside the car": "tests/render/test_hardcases.py::test_extreme_cameras_every_mode[inside], ::test_continuous..[inside the car], "
+                             "::test_a_panel_seen_from_behind_shows_its_unpainted_inner_side",
     "camera at 1e6 m": "tests/render/test_hardcases.py::test_extreme_cameras_every_mode[far], ::test_continuous..[1e6 m]",
     "fov 1 and 170 deg": "tests/render/test_hardcases.py::test_extreme_cameras_every_mode[fov1, fov170], ::test_continuous..[fov *]",
     "continuity (0.1 deg step, finite differences)": "tests/render/test_hardcases.py::test_continuous_under_a_small_camera_step, "
