@@ -222,31 +222,54 @@ def _plot(rows: list[dict], path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
-    fig, ax = plt.subplots(figsize=(9, 6))
+    fig, ax = plt.subplots(figsize=(10, 6.5))
     for r in rows:
-        on = r["pareto"]
+        on, default = r["pareto"], r["label"].startswith("default")
+        if default:
+            continue  # drawn last, on top
         if on is None:  # not sent by the server: the renderer's own floor
             ax.scatter(r["total_ms"], r["p95"], s=30, c="none", marker="s", edgecolors="0.3", zorder=2)
             ax.annotate(f"{r['label']} ({r['jpeg_kB'] / 1000:.1f} MB a frame: not sent)", (r["total_ms"], r["p95"]),
-                        fontsize=6, xytext=(3, 2), textcoords="offset points")
+                        fontsize=7, xytext=(-6, -2), textcoords="offset points", ha="right")
             continue
-        colour = "tab:red" if r["label"].startswith("default") else ("tab:blue" if on else "0.6")
-        ax.scatter(r["total_ms"], r["p95"], s=60 if on else 25, c=colour, marker="*" if r["label"].startswith("default") else "o",
-                   zorder=3 if on else 2, edgecolors="k" if on else "none")
-        ax.annotate(r["label"], (r["total_ms"], r["p95"]), fontsize=6, xytext=(3, 2), textcoords="offset points")
+        ax.scatter(r["total_ms"], r["p95"], s=45 if on else 22, c="tab:blue" if on else "0.65", zorder=3 if on else 2,
+                   edgecolors="k" if on else "none", linewidths=0.5)
+        ax.annotate(r["label"], (r["total_ms"], r["p95"]), fontsize=6, color="0.25", xytext=(4, 2), textcoords="offset points")
+    for r in rows:
+        if r["label"].startswith("default"):
+            fast = r["total_ms"] < 100.0  # the interactive one sits at the left edge: label to its right
+            ax.scatter(r["total_ms"], r["p95"], s=220, c="tab:red", marker="*", zorder=5, edgecolors="k", linewidths=0.6)
+            ax.annotate(f"{r['label']}: {r['total_ms']:.0f} ms, p95 {r['p95']:.2f}", (r["total_ms"], r["p95"]), fontsize=8,
+                        fontweight="bold", color="tab:red", xytext=(12, 22) if fast else (-12, -28), textcoords="offset points",
+                        ha="left" if fast else "right", arrowprops={"arrowstyle": "-", "color": "tab:red", "lw": 0.6})
     front = sorted((r["total_ms"], r["p95"]) for r in rows if r["pareto"])
     ax.plot(*zip(*front), "-", c="tab:blue", lw=1, label="Pareto front (JPEG frames; ties within the noise)")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    plain = FuncFormatter(lambda v, _: f"{v:g}")
+    ax.xaxis.set_major_formatter(plain)
+    ax.xaxis.set_minor_formatter(plain)
+    ax.tick_params(which="minor", labelsize=7)
+    ax.set_yticks([1.5, 2, 3, 4, 5, 7, 10, 15, 20, 30])
+    ax.yaxis.set_major_formatter(plain)
+    ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
     ax.set_xlabel("frame time at 1280x720 incl. JPEG, ms (median; 2-core CPU, llvmpipe)")
     ax.set_ylabel("p95 ΔE00 vs supersampled reference, silhouettes included\n(mean over 4 paints x car, sphere)")
     ax.set_title("Speed against error (red stars: the defaults)")
     ax.grid(alpha=0.3, which="both")
-    ax.legend()
+    ax.legend(loc="upper center")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def replot() -> None:
+    """Redraw docs/pareto.png from docs/results/pareto.json (no measuring)."""
+    import json
+
+    _plot(json.loads((common.RESULTS / f"{NAME}.json").read_text())["rows"], common.DOCS / "pareto.png")
 
 
 def run(args: argparse.Namespace) -> int:
