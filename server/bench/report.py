@@ -38,8 +38,12 @@ def headline() -> str:
         m = common.machine_line(pa["machine"])
         for r in pa["rows"]:
             if r["label"].startswith("default"):
-                lines.append(f"| {r['label']}: car 1280x720 frame + JPEG; ΔE00 mean / p95 vs reference | {r['total_ms']} ms; "
-                             f"{r['mean']} / {r['p95']} (on the Pareto front: {'yes' if r['pareto'] else 'no'}) | {m} | `{pa['command']}` |")
+                fronts = f"time and p95: {'yes' if r['pareto'] else 'no'}"
+                if "pareto_with_bytes" in r:
+                    fronts += f"; with bytes: {'yes' if r['pareto_with_bytes'] else 'no'}"
+                lines.append(f"| {r['label']}: car 1280x720 frame + JPEG; ΔE00 mean / p95 vs the supersampled reference, "
+                             f"silhouettes included | {r['total_ms']} ms, {r['jpeg_kB']} kB; {r['mean']} / {r['p95']} "
+                             f"(on the Pareto front, {fronts}) | {m} | `{pa['command']}` |")
     tr = _load("traffic")
     if tr:
         m = common.machine_line(tr["machine"])
