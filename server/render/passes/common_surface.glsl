@@ -17,6 +17,16 @@
 const vec3 INNER_SIDE_ALBEDO = vec3(0.04);
 
 #if defined FRAGMENT_SHADER
+// The view vector and the shading normal of a fragment, in one place for every program that
+// shades or records it (surface, multi, gbuffer: the reference evaluator must see the normal
+// the renderer shaded with): the interpolated normal normalised with V as the fallback for a
+// zero or NaN one, turned to the viewer's side on a back face.
+void fragment_frame(vec3 eye, vec3 position, vec3 normal, out vec3 V, out vec3 N) {
+    V = safe_normalize(eye - position, vec3(0.0, 0.0, 1.0));
+    N = safe_normalize(normal, V);
+    if (!gl_FrontFacing) N = -N;
+}
+
 // (paint weight, base colour) of a fragment: a back face of a painted part is its inner side.
 float fragment_painted(float painted) { return gl_FrontFacing ? clamp(painted, 0.0, 1.0) : 0.0; }
 vec3 fragment_base_colour(vec3 base_colour, float painted) {

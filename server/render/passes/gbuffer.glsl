@@ -27,9 +27,8 @@ in float v_painted;
 layout(location = 0) out vec4 f_position;  // xyz metres, w = 1 where drawn
 layout(location = 1) out vec4 f_normal;    // xyz unit normal, w = painted
 void main() {
-    vec3 V = safe_normalize(u_eye - v_position, vec3(0.0, 0.0, 1.0));
-    vec3 N = safe_normalize(v_normal, V);
-    if (!gl_FrontFacing) N = -N;
+    vec3 V, N;
+    fragment_frame(u_eye, v_position, v_normal, V, N);
     f_position = vec4(v_position, 1.0);
     f_normal = vec4(N, fragment_painted(v_painted));
 }

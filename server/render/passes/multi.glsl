@@ -54,9 +54,8 @@ in vec3 v_base_colour;
 out vec4 f_colour;
 
 void main() {
-    vec3 V = safe_normalize(u_eye - v_position, vec3(0.0, 0.0, 1.0));
-    vec3 N = safe_normalize(v_normal, V);
-    if (!gl_FrontFacing) N = -N;
+    vec3 V, N;
+    fragment_frame(u_eye, v_position, v_normal, V, N);
     float painted = fragment_painted(v_painted);
 #if defined FLAKES
     Flake flake = flake_sample(v_position, N);

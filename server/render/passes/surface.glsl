@@ -63,10 +63,9 @@ in vec3 v_irradiance;
 out vec4 f_colour;
 
 void main() {
-    vec3 V = safe_normalize(u_eye - v_position, vec3(0.0, 0.0, 1.0));
-    vec3 N = safe_normalize(v_normal, V);
+    vec3 V, N;
     // a back face (camera inside the car) is lit on its own side, as the panel's unpainted inner side
-    if (!gl_FrontFacing) N = -N;
+    fragment_frame(u_eye, v_position, v_normal, V, N);
     float painted = fragment_painted(v_painted);
     vec3 base_colour = fragment_base_colour(v_base_colour, v_painted);
     vec3 N_coat = N;
