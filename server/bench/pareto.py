@@ -35,6 +35,9 @@ import time
 import numpy as np
 
 from server.bench import common
+from server.paint.table import DEFAULT_RESOLUTION
+from server.render.compositor import STILL_SAMPLES
+from server.settings import Settings
 
 NAME = "pareto"
 PAINTS = ("blue-metallic", "red-solid", "merl-colour-shift", "silver-metallic")
@@ -50,14 +53,17 @@ CAMERAS = {
     "car": {"distance_m": 6.5, "target_m": (0.0, 0.6, 0.0), "azimuth_deg": 35.0, "elevation_deg": 12.0},
     "sphere": {"distance_m": 2.4, "target_m": (0.0, 0.5, 0.0), "azimuth_deg": 30.0, "elevation_deg": 15.0},
 }
-#: The product's defaults (table.DEFAULT_RESOLUTION, SceneState, Renderer, settings,
-#: api/frames.py): the still frame (scale 1, 4x MSAA, JPEG 92 4:4:4) and the interactive frame
-#: (scale 0.5, no AA, the coarse car, JPEG 70 4:2:0). The still frame's quality was 92 until
-#: this study showed 95 on the front and 92 off it (docs/speed-error.md section 2).
-DEFAULT = {"parametrisation": "hd", "resolution": 256, "light_mode": "explicit", "environment": "cube",
-           "passes": "single", "lod": "auto", "scale": 1.0, "samples": 4, "jpeg": 95, "subsampling": "444",
-           "coarse": False}
-INTERACTIVE = {**DEFAULT, "scale": 0.5, "samples": 1, "jpeg": 70, "subsampling": "420", "coarse": True}
+#: The product's defaults, read from where the product keeps them (table, SceneState, the
+#: compositor's still samples, Settings, api/frames.py's chroma choice): the still frame (scale 1,
+#: 4x MSAA, JPEG 95 4:4:4) and the interactive frame (scale 0.5, no AA, the coarse car, JPEG 70
+#: 4:2:0). The still frame's quality was 92 until this study showed 95 on the front and 92 off it
+#: (docs/speed-error.md section 2).
+_SETTINGS = Settings.model_fields
+DEFAULT = {"parametrisation": "hd", "resolution": DEFAULT_RESOLUTION, "light_mode": "explicit", "environment": "cube",
+           "passes": "single", "lod": "auto", "scale": 1.0, "samples": STILL_SAMPLES,
+           "jpeg": _SETTINGS["frame_quality_still"].default, "subsampling": "444", "coarse": False}
+INTERACTIVE = {**DEFAULT, "scale": _SETTINGS["interactive_scale"].default, "samples": 1,
+               "jpeg": _SETTINGS["frame_quality_interactive"].default, "subsampling": "420", "coarse": True}
 
 
 def configurations(quick: bool = False) -> list[tuple[str, dict]]:
