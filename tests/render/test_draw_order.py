@@ -4,8 +4,10 @@ same image as the file's order."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import server.render.passes.base as base
+from server.paint import colorimetry
 from server.scene import SceneState, Viewport
 
 
@@ -35,6 +37,41 @@ def test_sorted_draw_gives_the_same_frame(renderer, monkeypatch):
     assert renderer.mesh("car").sorted, "the built-in car is above ORDER_MIN_TRIANGLES"
     sorted_frame = renderer.render_at(state, (256, 144))
     original = base.MeshGPU.draw
-    monkeypatch.setattr(base.MeshGPU, "draw", lambda self, program, frame=None: original(self, program, None))
+    monkeypatch.setattr(base.MeshGPU, "draw", lambda self, program, frame=None, group=None: original(self, program, None, group))
     plain_frame = renderer.render_at(state, (256, 144))
     assert np.array_equal(sorted_frame, plain_frame)
+
+
+def test_unpainted_triangles_come_first_in_every_range(renderer):
+    mesh = renderer.mesh("car")
+    car = renderer._mesh_source("car")
+    painted = np.asarray(car.painted) > 0.0
+    tri = np.asarray(car.indices).reshape(-1, 3)
+    assert mesh.unpainted_count == 3 * int((~painted[tri].any(axis=1)).sum()) > 0
+    ranges = np.frombuffer(mesh.ibo.read(), np.uint32).reshape(-1, mesh.index_count)
+    for order in ranges:
+        head, tail = order[: mesh.unpainted_count].reshape(-1, 3), order[mesh.unpainted_count:].reshape(-1, 3)
+        assert not painted[head].any() and painted[tail].any(axis=1).all()
+        assert sorted(map(tuple, order.reshape(-1, 3))) == sorted(map(tuple, tri))
+
+
+@pytest.mark.parametrize("light_mode", ["explicit", "vertex", "spheremap"])
+@pytest.mark.parametrize("passes", ["single", "multi"])
+def test_unpainted_parts_drawn_apart_give_the_same_frame(renderer, light_mode, passes):
+    """SurfacePass draws glass, tyres and trim with the UNPAINTED variant (no paint work): the
+    frame is the one-program frame, full tier (flakes, peel) and interactive included."""
+    state = SceneState(paints=["blue-metallic"], viewport=Viewport(width_px=256, height_px=144), light_mode=light_mode,
+                       passes=passes, lod="full", camera={"distance_m": 3.0, "azimuth_deg": 60.0})
+    try:
+        split = renderer.render_linear(state, (256, 144))
+        renderer.surface.split_unpainted = False
+        whole = renderer.render_linear(state, (256, 144))
+    finally:
+        renderer.surface.split_unpainted = True
+    assert (split[..., 3] > 0.5).sum() > 5000
+    if light_mode == "spheremap":
+        # the one-program frame looked the unpainted parts' light up with the paint's peel normal
+        stats = colorimetry.image_delta_E(colorimetry.display_encode(split[..., :3]), colorimetry.display_encode(whole[..., :3]))
+        assert stats.mean < 0.05 and stats.p95 < 0.5, stats
+    else:
+        np.testing.assert_allclose(split, whole, atol=1e-6)

@@ -89,12 +89,21 @@ class MeshGPU:
             axis=1,
         )
         self.vbo = ctx.buffer(np.ascontiguousarray(vertices).tobytes())
-        indices = np.ascontiguousarray(mesh.indices, dtype=np.uint32).reshape(-1)
-        self.index_count = int(indices.size)
-        self.sorted = self.index_count // 3 >= ORDER_MIN_TRIANGLES
+        triangles = np.ascontiguousarray(mesh.indices, dtype=np.uint32).reshape(-1, 3)
+        # Unpainted triangles (no vertex painted: glass, tyres, trim) first, then the rest, so a
+        # pass can draw each group with its own program (SurfacePass: the unpainted ones need
+        # none of the paint's work); each group keeps the file's order within it.
+        unpainted = ~(np.asarray(mesh.painted, np.float32) > 0.0)[triangles].any(axis=1)
+        groups = [triangles[unpainted], triangles[~unpainted]]
+        #: indices of the unpainted group, which comes first in every index range
+        self.unpainted_count = 3 * int(unpainted.sum())
+        self.index_count = 3 * len(triangles)
+        self.sorted = len(triangles) >= ORDER_MIN_TRIANGLES
         if self.sorted:
-            indices = depth_orders(indices, mesh.positions)
-        # index range 0 is the file's order (what a plain vao.render draws), 1.. the sorted ones
+            indices = np.concatenate([depth_orders(g, mesh.positions) for g in groups if len(g)], axis=1)
+        else:
+            indices = np.concatenate(groups).reshape(-1)
+        # index range 0 is the file's order by group (what a plain vao.render draws), 1.. the sorted ones
         self.ibo = ctx.buffer(np.ascontiguousarray(indices, dtype=np.uint32).tobytes())
         lo, hi = (np.asarray(b, np.float64) for b in mesh.bounds)
         self.centre = (lo + hi) / 2.0
@@ -120,17 +129,21 @@ class MeshGPU:
             self._vaos[program.glo] = vao
         return vao
 
-    def draw(self, program: moderngl.Program, frame: "FrameUniforms | None" = None) -> None:
-        """Draw every triangle with ``program``; with ``frame``, in the pre-sorted front-to-back
-        order nearest the camera's view direction (the same order for every pass of a frame, so
-        the multi-pass depth-EQUAL passes see identical depths)."""
-        vao = self.vao(program)
-        if not self.sorted or frame is None:
-            vao.render(moderngl.TRIANGLES)
+    def draw(self, program: moderngl.Program, frame: "FrameUniforms | None" = None, group: str | None = None) -> None:
+        """Draw ``group`` ('unpainted', 'painted'; None: every triangle) with ``program``; with
+        ``frame``, in the pre-sorted front-to-back order nearest the camera's view direction (the
+        same order for every pass of a frame, so the multi-pass depth-EQUAL passes see identical
+        depths)."""
+        first, count = {None: (0, self.index_count), "unpainted": (0, self.unpainted_count),
+                        "painted": (self.unpainted_count, self.index_count - self.unpainted_count)}[group]
+        if count == 0:
             return
-        forward = -np.asarray(frame.view_rot, np.float64)[2]  # view_rot row 2 is -forward (look_at)
-        k = 1 + int(np.argmax(ORDER_DIRECTIONS @ forward))
-        vao.render(moderngl.TRIANGLES, vertices=self.index_count, first=k * self.index_count)
+        vao = self.vao(program)
+        k = 0
+        if self.sorted and frame is not None:
+            forward = -np.asarray(frame.view_rot, np.float64)[2]  # view_rot row 2 is -forward (look_at)
+            k = 1 + int(np.argmax(ORDER_DIRECTIONS @ forward))
+        vao.render(moderngl.TRIANGLES, vertices=count, first=k * self.index_count + first)
 
     def release(self) -> None:
         for vao in self._vaos.values():

@@ -35,6 +35,9 @@ class Features:
     #: Only with an environment (see :attr:`has_ambient`): the multi-pass mode adds it in its
     #: environment pass, so "no environment" means no ambient term in every mode alike.
     ambient: bool = False
+    #: the draw of a mesh's unpainted triangles alone (MeshGPU groups them): the unpainted
+    #: branch of surface.glsl and nothing of the paint's work (table, flakes, peel, coat)
+    unpainted: bool = False
 
     def __post_init__(self):
         validate_choice(self.light_mode, LIGHT_MODES, "light_mode")
@@ -55,6 +58,8 @@ class Features:
             out["DISPLAY_OUT"] = True
         if self.has_ambient:
             out["AMBIENT"] = True
+        if self.unpainted:
+            out["UNPAINTED"] = True
         return out
 
     @property

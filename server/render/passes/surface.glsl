@@ -13,6 +13,8 @@
 //   PEEL, FLAKES, TABLE_TA   see common_surface.glsl / common_table.glsl
 //   DISPLAY_OUT      write display sRGB instead of scene-linear (common_output.glsl)
 //   AMBIENT          the environment's diffuse light on the basecoat (common_ambient.glsl)
+//   UNPAINTED        the draw of the mesh's unpainted triangles alone (SurfacePass): only the
+//                    unpainted branch, so glass and tyres cost none of the paint's work
 // Unpainted parts (painted = 0: glass, tyres, trim) are Lambertian with the mesh's base colour,
 // lit by the lights and, with AMBIENT, by the environment's irradiance; so is the inner side of a
 // painted panel (a back face, common_surface.glsl: INNER_SIDE_ALBEDO).
@@ -68,6 +70,18 @@ void main() {
     fragment_frame(u_eye, v_position, v_normal, V, N);
     float painted = fragment_painted(v_painted);
     vec3 base_colour = fragment_base_colour(v_base_colour, v_painted);
+#if defined UNPAINTED
+    // what the full variant's unpainted branch computes for painted = 0 (the paint's peel does
+    // not perturb the sphere-map lookup of an unpainted part here)
+#if defined LIGHT_VERTEX
+    vec3 irradiance = v_irradiance;
+#elif defined LIGHT_SPHEREMAP
+    vec3 irradiance = vec3(texture(u_light_sphere, sphere_map_coord(u_view_rot * reflect(-V, N))).a);
+#else
+    vec3 irradiance = irradiance_lights(N);
+#endif
+    f_colour = frame_output(finite_or_zero(base_colour * (irradiance + ambient_irradiance(N))));
+#else
     vec3 N_coat = N;
 #if defined PEEL
     N_coat = peel_normal(v_position, N);
@@ -103,5 +117,6 @@ void main() {
 #endif
     vec3 unpainted = base_colour * (irradiance + ambient_irradiance(N));
     f_colour = frame_output(finite_or_zero(mix(unpainted, paint, painted)));
+#endif
 }
 #endif

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import moderngl
 
 from .base import FrameUniforms, MeshGPU, bind_textures, frame_values, paint_values, set_uniforms
@@ -13,10 +15,21 @@ SHADER = "surface.glsl"
 
 
 class SurfacePass:
-    """Draws one mesh with one paint, the variant compiled for its :class:`Features`."""
+    """Draws one mesh with one paint, the variant compiled for its :class:`Features`.
+
+    The mesh's unpainted triangles (MeshGPU groups them) are drawn first, by the UNPAINTED variant:
+    the full variant computes the paint for every fragment and mixes it out where painted = 0, so
+    on glass, tyres and trim it shaded the paint for nothing (the built-in car at 1280 x 720: 76 ->
+    52 ms a frame without those parts, 252 -> 152 ms with 4x MSAA, where llvmpipe shades every
+    sample). First, too, so their depth hides the paint behind them. Same image: the test
+    compares both ways.
+    """
 
     def __init__(self, programs: ProgramCache):
         self.programs = programs
+        #: draw the unpainted triangles with their own program (False: one program for all, as a
+        #: reference for tests)
+        self.split_unpainted = True
 
     def program(self, features: Features) -> moderngl.Program:
         return self.programs.get(SHADER, features.defines())
@@ -31,6 +44,14 @@ class SurfacePass:
         light_sphere: moderngl.Texture | None = None,
         env_sphere: moderngl.Texture | None = None,
     ) -> None:
+        split = self.split_unpainted and mesh.unpainted_count > 0
+        if split:
+            self._draw(mesh, paint, environment, frame, replace(features, unpainted=True, flakes=False, peel=False),
+                       light_sphere, env_sphere, "unpainted")
+        self._draw(mesh, paint, environment, frame, features, light_sphere, env_sphere, "painted" if split else None)
+
+    def _draw(self, mesh: MeshGPU, paint: PaintGPU, environment: EnvironmentGPU | None, frame: FrameUniforms,
+              features: Features, light_sphere, env_sphere, group: str | None) -> None:
         program = self.program(features)
         set_uniforms(program, frame_values(frame))
         set_uniforms(program, paint_values(paint))
@@ -49,4 +70,4 @@ class SurfacePass:
         if features.has_ambient:
             textures.update(ambient_textures(paint, environment))
         bind_textures(program, textures)
-        mesh.draw(program, frame)
+        mesh.draw(program, frame, group)
