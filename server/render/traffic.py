@@ -50,12 +50,13 @@ NEAR_PLANE_M = 0.5
 #: whose measured geometric error (two-sided Hausdorff distance to the full car, metres) spans at
 #: most this many pixels at the nearest point of the car's bounding sphere. Measured with
 #: ``python -m server bench traffic --repeats 3`` (60 cars, timed at 1280x720, docs/results/traffic.json;
-#: 2-core CPU, llvmpipe, shared machine; two runs), speed-up over all full and ΔE00 mean against
-#: all full, image / car pixels at 1280x720 and at 640x360 (the interactive tier's size):
-#: 0.25 px 2.9-3.3x, 0.02 / 0.06 and 0.06 / 0.20; 0.5 px 3.8-4.5x, 0.06 / 0.21 and 0.14 / 0.49;
-#: 1 px 5.2-5.9x, 0.13 / 0.47 and 0.24 / 0.87; 2 px 6.3-6.7x, 0.24 / 0.86 and 0.30 / 1.08.
+#: 2-core CPU, llvmpipe; the built-in car as regenerated with the rounded hood edge), speed-up
+#: over all full and ΔE00 mean against all full, image / car pixels at 1280x720 and at 640x360
+#: (the interactive tier's size): 0.25 px 3.8x, 0.01 / 0.04 and 0.05 / 0.16; 0.5 px 4.7-5.1x,
+#: 0.05 / 0.17 and 0.08 / 0.30; 1 px 6.0-6.2x, 0.08 / 0.30 and 0.20 / 0.71; 2 px 6.1-6.7x,
+#: 0.20 / 0.71 and 0.33 / 1.17.
 #: Every limit keeps the image mean far under issue 6's 1.0; 0.5 px is the largest that keeps the
-#: cars themselves under half a JND at both sizes (1 px reaches 0.87 at 640x360) and it meets
+#: cars themselves under half a JND at both sizes (1 px reaches 0.71 at 640x360) and it meets
 #: the 3x target. The error that remains is shading, not shape: silhouettes hold to a pixel, but
 #: the edges of the sharp softbox reflections move with the normals interpolated across the
 #: larger triangles (tests/render/test_simplify.py).
