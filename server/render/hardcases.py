@@ -22,9 +22,9 @@ from collections.abc import Callable
 import numpy as np
 from scipy import ndimage
 
+from server.paint import analytic as A
 from server.paint import colorimetry
-from server.paint.geometry import angles_from_vectors, instrument_vectors
-from server.paint.schema import PaintFile, parse_paint
+from server.paint.schema import PaintFile
 from server.scene import Light, SceneState, Viewport
 
 #: 16:9, as the renderer keeps the 16:9 horizontal fov in narrower viewports
@@ -43,73 +43,24 @@ DEPTH_JUMP = 0.02
 LINEAR_MAX = 1e3
 
 
-# Hard paints: analytic truths sampled at real instrument geometries, as tests/paint/synthetic.py
-# makes them for the colour-table tests (same functions, same geometries). A truth maps
-# (theta_h, theta_d) in degrees to (..., 3) CIELAB; geometries are (incidence, aspecular, azimuth) deg.
-MA_T12_45 = [(45, a, 0) for a in (-15, 15, 25, 45, 75, 110)]
-ASTM_MINIMUM = [(45, a, 0) for a in (15, 45, 110)]
-
-
-def _lab_red_solid(theta_h, theta_d):
-    L = 38.0 + 10.0 * np.exp(-theta_h / 6.0) - 0.03 * theta_d
-    return np.stack([L, 55.0 - 0.05 * theta_h, 32.0 + 0 * L], axis=-1)
-
-
-def _lab_specular(theta_h, theta_d):
-    """A glossy metallic measured through the specular: L* 400 at theta_h = 0, in a 1.5 deg lobe."""
-    L = 30.0 + 370.0 * np.exp(-((theta_h / 1.5) ** 2)) + 90.0 * np.exp(-theta_h / 8.0)
-    return np.stack([np.minimum(L, 400.0), 2.0 + 0 * L, -8.0 + 0.1 * theta_h], axis=-1)
-
-
-def _lab_far_out_of_gamut(theta_h, theta_d):
-    """L* 60, a* -110, b* 90: a green far outside sRGB."""
-    return np.stack([60 + 0 * theta_h, -110 + 0.5 * theta_h, 90 + 0 * theta_h], axis=-1)
-
-
-def _sample_at(truth, geometries):
-    g = np.asarray(geometries, dtype=float)
-    ang = angles_from_vectors(*instrument_vectors(g[:, 0], g[:, 1], g[:, 2]))
-    return truth(ang.theta_h, ang.theta_d)
-
-
-def _multi_angle_block(truth, geometries, instrument="MA-T12") -> dict:
-    samples = [{"incidence": i, "aspecular": a, "azimuth": z,
-                "L": round(float(c[0]), 3), "a": round(float(c[1]), 3), "b": round(float(c[2]), 3)}
-               for (i, a, z), c in zip(geometries, _sample_at(truth, geometries))]
-    return {"instrument": instrument, "samples": samples}
-
-
-def _goniometric_block(truth, incidences=(10, 30, 50, 70)) -> dict:
-    rows = []
-    for i in incidences:  # 10 deg steps, 1 deg near the specular, as the paper's goniometer
-        for r in sorted(set(range(-70, 71, 10)) | set(range(i - 6, i + 7, 1)) | {i - 15, i - 25}):
-            if -90 < r < 90:
-                rows.append((i, r))
-    Lab = _sample_at(truth, np.array([(i, i - r, 0.0) for i, r in rows]))
-    return {"samples": [{"incidence": i, "reception": r, "L": float(c[0]), "a": float(c[1]), "b": float(c[2])}
-                        for (i, r), c in zip(rows, Lab)]}
-
-
-def _paint(pid: str, kind: str, measurement: dict) -> PaintFile:
-    data = {"id": pid, "name": pid.replace("-", " "), "kind": kind, "measurement": measurement,
-            "source": {"kind": "layered-model", "citation": "analytic hard-case truth (server/render/hardcases.py)"}}
-    if kind in ("metallic", "pearl"):
-        data["flakes"] = {"size_um": 15.0, "coverage": 0.3, "sparkle": 1.0}
-    return parse_paint(data)
+_CITATION = "analytic hard-case truth (server/render/hardcases.py)"
 
 
 def hard_paints() -> dict[str, PaintFile]:
     """The hard measurement sets: L* 400 at the specular, a colour far out of gamut, a three-angle
     measurement, duplicated and conflicting samples."""
-    duplicated = _multi_angle_block(_lab_red_solid, MA_T12_45)
+    duplicated = A.multi_angle_block(A.lab_red_solid, A.MA_T12_45)
     # one sample repeated exactly, one 0.02 deg from another with L* 6 higher (a conflict)
     duplicated["samples"] += [dict(duplicated["samples"][2]),
                               dict(duplicated["samples"][3], L=duplicated["samples"][3]["L"] + 6.0, aspecular=45.02)]
     return {
-        "syn-gloss-gonio": _paint("syn-gloss-gonio", "metallic", {"goniometric": _goniometric_block(_lab_specular)}),
-        "syn-red-astm3": _paint("syn-red-astm3", "solid", {"multi_angle": [_multi_angle_block(_lab_red_solid, ASTM_MINIMUM, "MA68")]}),
-        "syn-duplicated": _paint("syn-duplicated", "solid", {"multi_angle": [duplicated]}),
-        "syn-out-of-gamut": _paint("syn-out-of-gamut", "solid", {"multi_angle": [_multi_angle_block(_lab_far_out_of_gamut, MA_T12_45)]}),
+        "syn-gloss-gonio": A.make_paint("syn-gloss-gonio", "metallic", {"goniometric": A.goniometric_block(A.lab_specular)},
+                                        _CITATION),
+        "syn-red-astm3": A.make_paint("syn-red-astm3", "solid",
+                                      {"multi_angle": [A.multi_angle_block(A.lab_red_solid, A.ASTM_MINIMUM, "MA68")]}, _CITATION),
+        "syn-duplicated": A.make_paint("syn-duplicated", "solid", {"multi_angle": [duplicated]}, _CITATION),
+        "syn-out-of-gamut": A.make_paint("syn-out-of-gamut", "solid",
+                                         {"multi_angle": [A.multi_angle_block(A.lab_far_out_of_gamut, A.MA_T12_45)]}, _CITATION),
     }
 
 
