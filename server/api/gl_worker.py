@@ -79,7 +79,7 @@ def _worker_main(conn, renderer_spec: str) -> None:  # runs in the child process
                 rgb = np.ascontiguousarray(renderer.render(state, quality=quality))
                 conn.send(("frame", (rgb.shape, str(rgb.dtype), time.perf_counter() - t0)))
                 conn.send_bytes(memoryview(rgb).cast("B"))
-                _prepare_when_idle(conn, renderer, state)
+                _prepare_when_idle(conn, renderer, state, quality)
             elif op == "release_paints":
                 renderer.release_paints(payload)
                 for pid in payload or list(paints):
@@ -93,12 +93,14 @@ def _worker_main(conn, renderer_spec: str) -> None:  # runs in the child process
             conn.send(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))
 
 
-def _prepare_when_idle(conn, renderer, state: SceneState) -> None:
-    """With no job waiting, let the renderer build what the next interactive frame of ``state``
-    needs (``Renderer.prepare``: the coarse car's LOD levels). A failure here is logged, never
-    sent: every request gets exactly one answer, and the frame it asked for was sent."""
+def _prepare_when_idle(conn, renderer, state: SceneState, quality: str | None) -> None:
+    """After a still frame, with no job waiting, let the renderer build what the next interactive
+    frame of ``state`` needs (``Renderer.prepare``: the coarse car's LOD levels). An interactive
+    frame has just built it itself, so only stills call it. A failure here is logged, never sent:
+    every request gets exactly one answer, and the frame it asked for was sent."""
     prepare = getattr(renderer, "prepare", None)
-    if prepare is None or conn.poll(0):
+    quality_of = getattr(renderer, "quality_of", None)
+    if prepare is None or (quality_of is not None and quality_of(state, quality) != "still") or conn.poll(0):
         return
     try:
         prepare(state)

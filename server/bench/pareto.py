@@ -37,6 +37,7 @@ import numpy as np
 from server.bench import common
 from server.paint.table import DEFAULT_RESOLUTION
 from server.render.compositor import STILL_SAMPLES
+from server.scene import SceneState
 from server.settings import Settings
 
 NAME = "pareto"
@@ -53,15 +54,17 @@ CAMERAS = {
     "car": {"distance_m": 6.5, "target_m": (0.0, 0.6, 0.0), "azimuth_deg": 35.0, "elevation_deg": 12.0},
     "sphere": {"distance_m": 2.4, "target_m": (0.0, 0.5, 0.0), "azimuth_deg": 30.0, "elevation_deg": 15.0},
 }
-#: The product's defaults, read from where the product keeps them (table, SceneState, the
-#: compositor's still samples, Settings, api/frames.py's chroma choice): the still frame (scale 1,
-#: 4x MSAA, JPEG 95 4:4:4) and the interactive frame (scale 0.5, no AA, the coarse car, JPEG 70
-#: 4:2:0). The still frame's quality was 92 until this study showed 95 on the front and 92 off it
-#: (docs/speed-error.md section 2).
-_SETTINGS = Settings.model_fields
-DEFAULT = {"parametrisation": "hd", "resolution": DEFAULT_RESOLUTION, "light_mode": "explicit", "environment": "cube",
-           "passes": "single", "lod": "auto", "scale": 1.0, "samples": STILL_SAMPLES,
-           "jpeg": _SETTINGS["frame_quality_still"].default, "subsampling": "444", "coarse": False}
+#: The product's defaults: the still frame (scale 1, 4x MSAA, JPEG 95 4:4:4) and the interactive
+#: frame (scale 0.5, no AA, the coarse car, JPEG 70 4:2:0). Table resolution, still samples,
+#: JPEG qualities, interactive scale and the scene's light mode, passes and LOD come from where
+#: the product keeps them (table, compositor, Settings, SceneState); the 'hd' parametrisation,
+#: the cube map and the chroma choices are the defaults of bake_paint, Renderer and
+#: api/frames.py. The still frame's quality was 92 until this study showed 95 on the front and 92
+#: off it (docs/speed-error.md section 2).
+_SETTINGS, _SCENE = Settings.model_fields, SceneState.model_fields
+DEFAULT = {"parametrisation": "hd", "resolution": DEFAULT_RESOLUTION, "light_mode": _SCENE["light_mode"].default,
+           "environment": "cube", "passes": _SCENE["passes"].default, "lod": _SCENE["lod"].default, "scale": 1.0,
+           "samples": STILL_SAMPLES, "jpeg": _SETTINGS["frame_quality_still"].default, "subsampling": "444", "coarse": False}
 INTERACTIVE = {**DEFAULT, "scale": _SETTINGS["interactive_scale"].default, "samples": 1,
                "jpeg": _SETTINGS["frame_quality_interactive"].default, "subsampling": "420", "coarse": True}
 
@@ -148,8 +151,6 @@ class _Bench:
         self.renderer.environment_kind = config["environment"]
 
     def state(self, config: dict, paint: str, mesh: str, size, lod=None):
-        from server.scene import SceneState
-
         return SceneState(paints=[paint], mesh=mesh, camera=CAMERAS[mesh], light_mode=config["light_mode"],
                           passes=config["passes"], lod=lod or config["lod"],
                           viewport={"width_px": size[0], "height_px": size[1]})
