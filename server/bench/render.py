@@ -6,6 +6,8 @@ array, the work a streamed frame costs before JPEG encoding):
 * ``matrix``: 500 x 500 and 1280 x 720 x pass mode (single, multi, merged) x light mode
   (explicit, vertex, spheremap) x lights (1, 4, 16, 64), full model, no AA; plus the quality
   tiers (interactive: scale 0.5, no AA; still: full size, 4x MSAA).
+* ``ablation``: the still frame at 1280 x 720 with one feature changed at a time (2x MSAA, one
+  sample, no ambient term, one program for the unpainted parts), timed round-robin.
 * ``table1``: the paper's Table 1 (sec. 3.3): 500 x 500, the car body, rows colour / + particles /
   + correction / + environment / colour + orange peel + environment / all six, explicit and
   sphere map (the paper's "sphere map" = our ``spheremap`` light mode with the environment as a
@@ -149,7 +151,7 @@ def run_table1(renderer, light_counts, repeats, budget_s, log) -> list[dict]:
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser("render", help="render+readback frame rates of the built-in car")
-    parser.add_argument("--part", choices=("all", "matrix", "table1"), default="all")
+    parser.add_argument("--part", choices=("all", "matrix", "table1", "ablation"), default="all")
     parser.add_argument("--repeats", type=int, default=7, help="frames timed per configuration (median)")
     parser.add_argument("--budget-s", type=float, default=4.0, help="stop timing a configuration after this long (>= 3 frames)")
     parser.add_argument("--quick", action="store_true", help="1 and 64 lights, 500x500 only (a smoke run)")
@@ -157,8 +159,61 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
+#: What one feature of the still frame costs: (label, samples, SceneState update, one program for
+#: unpainted parts). Each against the first row, the product's still frame.
+ABLATION = (
+    ("still frame: 4x MSAA, ambient, unpainted parts apart", 4, {}, False),
+    ("2x MSAA", 2, {}, False),
+    ("1 sample", 1, {}, False),
+    ("ambient term off", 4, {"ambient": False}, False),
+    ("one program for unpainted parts too", 4, {}, True),
+)
+
+
+def run_ablation(renderer, repeats, budget_s, log, size=(1280, 720)) -> list[dict]:
+    """Frame time of the default still state at ``size`` with one feature changed at a time
+    (ABLATION), the variants timed round-robin in one process so machine load hits each alike."""
+    import time
+
+    import numpy as np
+
+    from server.scene import SceneState
+
+    base = SceneState(paints=[BENCH_PAINT], mesh="car", viewport={"width_px": size[0], "height_px": size[1]})
+    variants = [(label, samples, base.model_copy(update=update), whole) for label, samples, update, whole in ABLATION]
+
+    def render(samples, state, whole):
+        renderer.surface.split_unpainted = not whole
+        try:
+            renderer.render_at(state, size, samples)
+        finally:
+            renderer.surface.split_unpainted = True
+
+    for _, samples, state, whole in variants:  # compile and upload outside the timing
+        render(samples, state, whole)
+    times: dict[str, list[float]] = {label: [] for label, *_ in variants}
+    start = time.perf_counter()
+    for round_ in range(max(repeats, 3)):
+        if round_ >= 3 and time.perf_counter() - start > budget_s * len(variants):
+            break
+        for label, samples, state, whole in variants:
+            t0 = time.perf_counter()
+            render(samples, state, whole)
+            times[label].append(time.perf_counter() - t0)
+    reference = float(np.median(times[variants[0][0]]))
+    rows = []
+    for label, samples, _, _ in variants:
+        ms = float(np.median(times[label])) * 1000.0
+        row = {"size": f"{size[0]}x{size[1]}", "tier": "ablation", "variant": label, "samples": samples,
+               "ms_median": round(ms, 2), "fps": round(1000.0 / ms, 2), "frames": len(times[label]),
+               "ratio_to_still": round(ms / (reference * 1000.0), 3)}
+        rows.append(row)
+        log(row)
+    return rows
+
+
 def _print_row(row: dict) -> None:
-    keys = [k for k in ("size", "row", "mode", "passes", "light_mode", "lights", "tier") if k in row]
+    keys = [k for k in ("size", "row", "mode", "passes", "light_mode", "lights", "tier", "variant") if k in row]
     label = "  ".join(f"{row[k]}" for k in keys)
     paper = f"  paper {row['paper_hz']} Hz" if row.get("paper_hz") else ""
     print(f"{label:<70} {row['fps']:>7.1f} fps  {row['ms_median']:>8.1f} ms{paper}", flush=True)
@@ -177,16 +232,18 @@ def run(args: argparse.Namespace) -> int:
     print(f"machine: {info['cpu']}, {info['cores']} cores, {info['gl_renderer']}; car {mesh.triangles} triangles")
     sizes = [(500, 500)] if args.quick else [(500, 500), (1280, 720)]
     light_counts = (1, 64) if args.quick else (1, 4, 16, 64)
-    result: dict = {"machine": info, "matrix": [], "table1": []}
+    result: dict = {"machine": info, "matrix": [], "table1": [], "ablation": []}
     if args.out.exists():
         try:
-            result.update({k: v for k, v in json.loads(args.out.read_text()).items() if k in ("matrix", "table1")})
+            result.update({k: v for k, v in json.loads(args.out.read_text()).items() if k in ("matrix", "table1", "ablation")})
         except (ValueError, OSError):
             pass
     if args.part in ("all", "matrix"):
         result["matrix"] = run_matrix(renderer, sizes, light_counts, args.repeats, args.budget_s, _print_row)
     if args.part in ("all", "table1"):
         result["table1"] = run_table1(renderer, light_counts, args.repeats, args.budget_s, _print_row)
+    if args.part in ("all", "ablation"):
+        result["ablation"] = run_ablation(renderer, args.repeats, args.budget_s, _print_row)
     result["machine"] = info
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")

@@ -20,8 +20,8 @@ class SurfacePass:
     The mesh's unpainted triangles (MeshGPU groups them) are drawn first, by the UNPAINTED variant:
     the full variant computes the paint for every fragment and mixes it out where painted = 0, so
     on glass, tyres and trim it shaded the paint for nothing. Measured on the built-in car at
-    1280 x 720 (llvmpipe shades every MSAA sample): the 4x MSAA still frame 240 -> 190 ms, one
-    sample 73 -> 66 ms. First, too, so their depth hides the paint behind them. Same image:
+    1280 x 720 (llvmpipe shades every MSAA sample): the 4x MSAA still frame 239 -> 190 ms
+    (``python -m server bench render --part ablation``). First, too, so their depth hides the paint behind them. Same image:
     tests/render/test_draw_order.py compares both ways.
     """
 
