@@ -150,48 +150,52 @@ def test_largest_table_builds_in_bounded_memory(synthetic):
     assert peak < 200 * 2**20
 
 
-def _gl_sample(table: ColourTable, s: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Sample the table on the GPU (GL_LINEAR, clamp to edge) at texture coordinates (s, t)."""
-    moderngl = pytest.importorskip("moderngl")
-    context = pytest.importorskip("server.render.context")
+def _gl_sample(ctx, table: ColourTable, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Sample the table on the GPU (GL_LINEAR, clamp to edge) at texture coordinates (s, t), on
+    the test session's context (a second context on the thread would become current and leave
+    the session's objects drawing into a non-current one: docs/renderer.md, integration notes)."""
+    import moderngl
+
+    from server.render.context import park_framebuffer
+
+    n = table.resolution
+    tex = ctx.texture((n, n), 3, table.data.tobytes(), dtype="f2")
+    tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    tex.repeat_x = tex.repeat_y = False
+    k = len(s)
+    target = ctx.texture((k, 1), 4, dtype="f4")
+    fbo = ctx.framebuffer(color_attachments=[target])
+    prog = ctx.program(
+        vertex_shader="""#version 330
+        in vec2 st; out vec2 v_st; uniform int count;
+        void main() { v_st = st; gl_Position = vec4((2.0 * gl_VertexID + 1.0) / count - 1.0, 0.0, 0.0, 1.0); gl_PointSize = 1.0; }""",
+        fragment_shader="""#version 330
+        in vec2 v_st; out vec4 colour; uniform sampler2D table;
+        void main() { colour = vec4(texture(table, v_st).rgb, 1.0); }""",
+    )
+    prog["count"].value = k
+    vbo = ctx.buffer(np.column_stack([s, t]).astype("f4").tobytes())
+    vao = ctx.vertex_array(prog, [(vbo, "2f", "st")])
     try:
-        ctx = context.create_context()
-    except Exception as exc:  # no EGL on this machine
-        pytest.skip(f"no GL context: {exc}")
-    try:
-        n = table.resolution
-        tex = ctx.texture((n, n), 3, table.data.tobytes(), dtype="f2")
-        tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        tex.repeat_x = tex.repeat_y = False
-        k = len(s)
-        fbo = ctx.framebuffer(color_attachments=[ctx.texture((k, 1), 4, dtype="f4")])
-        prog = ctx.program(
-            vertex_shader="""#version 330
-            in vec2 st; out vec2 v_st; uniform int count;
-            void main() { v_st = st; gl_Position = vec4((2.0 * gl_VertexID + 1.0) / count - 1.0, 0.0, 0.0, 1.0); gl_PointSize = 1.0; }""",
-            fragment_shader="""#version 330
-            in vec2 v_st; out vec4 colour; uniform sampler2D table;
-            void main() { colour = vec4(texture(table, v_st).rgb, 1.0); }""",
-        )
-        prog["count"].value = k
-        vbo = ctx.buffer(np.column_stack([s, t]).astype("f4").tobytes())
-        vao = ctx.vertex_array(prog, [(vbo, "2f", "st")])
         fbo.use()
+        ctx.viewport = (0, 0, k, 1)
         tex.use(0)
         vao.render(moderngl.POINTS, vertices=k)
         out = np.frombuffer(fbo.read(components=4, dtype="f4"), dtype="f4").reshape(k, 4)[:, :3]
         assert ctx.error == "GL_NO_ERROR"
         return out.astype(np.float64)
     finally:
-        ctx.release()
+        park_framebuffer(ctx)
+        for obj in (vao, vbo, prog, fbo, target, tex):
+            obj.release()
 
 
-def test_lookup_matches_gl_sampling(synthetic):
+def test_lookup_matches_gl_sampling(synthetic, gl_ctx):
     table = build_colour_table(synthetic["syn-shift-mat6"], "hd", 64)
     rng = np.random.default_rng(7)
     theta_h, theta_d = rng.uniform(0.0, 90.0, 256), rng.uniform(0.0, 90.0, 256)
     s, t = table.texcoords(theta_h, theta_d)
-    gpu = _gl_sample(table, s, t)
+    gpu = _gl_sample(gl_ctx, table, s, t)
     cpu = table.lookup(theta_h, theta_d)
     # GPUs quantise the bilinear weights (8 bits is common): allow that, in ΔE00
     dE = C.delta_E_2000(C.linear_rgb_to_lab(gpu), C.linear_rgb_to_lab(cpu))
