@@ -70,7 +70,7 @@ class SwatchCache:
         # baked off the GL thread first, then rendered only when no session has a frame to draw:
         # a catalog of swatches never takes frames from a reviewer who drags (issue 16)
         if self.baker is not None and not self.baker.ready(paint.id):
-            await asyncio.wrap_future(self.baker.request(paint.id))
+            await asyncio.wrap_future(self.baker.request(paint.id, background=True))
         rgb = await asyncio.wrap_future(self.gl.render_image(swatch_state(paint.id, self.size_px), "still", background=True))
         self.gl.forget_unused_paints([paint.id])
         png = await asyncio.wrap_future(self.gl.encode(lambda: encode_png(rgb)))
