@@ -80,6 +80,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--cold-caches", action="store_true",
                    help="start the server on empty bake and LOD caches (the first start on a machine)")
     p.add_argument("--server-arg", action="append", default=[], help="extra flag for 'serve' (repeatable)")
+    p.add_argument("--query", default="", help="the page address's query, e.g. 'reproject=0' (default: none)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
     p.add_argument("--reproject", action="store_true",
                    help="instead: the page's reprojection (server/bench/reproject.py): input-to-photon latency with it "
@@ -239,13 +240,13 @@ def run_config(browser, width: int, height: int, dpr: float, args) -> dict:
         import httpx
 
         health = httpx.get(server.http + "/healthz", timeout=5.0).json()
-        context, page, first_cold, still_cold = _open(browser, server.http + "/", width, height, dpr)
+        context, page, first_cold, still_cold = _open(browser, server.http + "/" + (f"?{args.query}" if args.query else ""), width, height, dpr)
         box = page.evaluate(INSTRUMENT)
         drags = [_drag(page, box, args.drag_s, args.hz, k) for k in range(1, DRAGS + 1)]
         switches = [_switch(page, _pick_other_paint, "paint"), _switch(page, _other_environment, "environment"),
                     _switch(page, _light_preset, "light preset")]  # fmt: skip
         context.close()
-        context, page, first_warm, still_warm = _open(browser, server.http + "/", width, height, dpr)
+        context, page, first_warm, still_warm = _open(browser, server.http + "/" + (f"?{args.query}" if args.query else ""), width, height, dpr)
         context.close()
         total_s = time.perf_counter() - t_start
     finally:
