@@ -52,12 +52,23 @@ def _lowest_priority() -> None:
         pass
 
 
-def _bake_child_init() -> None:  # runs in the bake process, before numpy is imported there
+def _exit_with_parent(parent: int, interval_s: float = 1.0) -> None:
+    """Exit this process once ``parent`` is gone (its parent id changes): a server killed without
+    its shutdown leaves no bake process behind."""
+    import time
+
+    while os.getppid() == parent:
+        time.sleep(interval_s)
+    os._exit(0)
+
+
+def _bake_child_init(parent: int) -> None:  # runs in the bake process, before numpy is imported there
     os.environ.update(SINGLE_THREAD_ENV)
     try:
         os.nice(19)
     except OSError:
         pass
+    threading.Thread(target=_exit_with_parent, args=(parent,), name="clearcoat-bake-parent", daemon=True).start()
 
 
 def _is_baked(paint: PaintFile) -> bool:
@@ -94,7 +105,8 @@ class BakeProcess:
                 self._timer.cancel()
                 self._timer = None
             if self._pool is None:  # spawn: never fork a process that has threads and an event loop
-                self._pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=_bake_child_init)
+                self._pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=_bake_child_init,
+                                                 initargs=(os.getpid(),))
                 self.started += 1
             pool = self._pool
         try:

@@ -94,3 +94,39 @@ def test_a_paint_edited_while_its_bake_is_queued_is_baked_with_its_new_content()
         assert calls == ["done"]
     finally:
         baker.close()
+
+
+def test_the_bake_process_exits_when_the_server_is_killed_without_its_shutdown(tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "bake.txt"
+    script = (
+        "import sys, time\n"
+        "from server.stream.baker import BakeProcess\n"
+        "from tests.stream.test_baker import _record\n"
+        f"BakeProcess(idle_s=600, target=_record)({str(out)!r})\n"
+        "print('baked', flush=True)\n"
+        "time.sleep(600)\n"
+    )
+    server = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
+                              env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    try:
+        assert server.stdout.readline().strip() == "baked"
+        child = int(out.read_text().split()[0])
+        os.kill(child, 0)  # up while its parent is
+        server.send_signal(signal.SIGKILL)
+        server.wait(10)
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            try:
+                os.kill(child, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.1)
+        else:
+            os.kill(child, signal.SIGKILL)
+            raise AssertionError("the bake process outlived its killed parent by 10 s")
+    finally:
+        server.kill()
