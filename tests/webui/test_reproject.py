@@ -181,3 +181,20 @@ def test_the_pages_reprojection_of_a_small_step_matches_the_true_frame(module_pa
     error, stale = image_delta_E(warped, true), image_delta_E(rgb, true)
     assert error.mean < 5.0 and error.p95 < 15.0
     assert error.mean < 0.8 * stale.mean and error.p95 < 0.6 * stale.p95
+
+
+def test_a_browser_that_draws_webgl_in_software_starts_with_reprojection_off(page, live_server):
+    # headless Chromium with --disable-gpu draws WebGL with SwiftShader: there the redraws cost the
+    # page more than they hide (measured, quiet 2-core machine: 13-16 pointer events a second with
+    # reprojection on against 35-39 off; reproject.js softwareWebGL)
+    page.goto(live_server.url + "/")
+    page.wait_for_function("window.clearcoat !== undefined && Number(document.body.dataset.frames) > 0")
+    assert page.evaluate("document.body.dataset.webglSoftware") == "true"
+    assert page.evaluate("document.body.dataset.reproject") == "false"
+    assert "depth=1" not in page.evaluate("window.clearcoat.stream.ws.url")
+    assert "software" in page.get_attribute("#toggle-reproject", "title")
+    page.click("#toggle-reproject")  # the user's choice still wins, and is kept
+    page.wait_for_function("document.body.dataset.reproject === 'true'")
+    assert page.evaluate("localStorage.getItem('clearcoat.reproject')") == "1"
+    page.reload()
+    page.wait_for_function("window.clearcoat !== undefined && document.body.dataset.reproject === 'true'")

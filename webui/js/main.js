@@ -26,7 +26,7 @@ import { EnvironmentUpload } from './environments.js';
 import { Hud } from './hud.js';
 import { LightsPanel } from './lights.js';
 import { MeshPanel } from './meshes.js';
-import { PhotonClock, ReprojectionController, reprojectionWanted } from './reproject.js';
+import { PhotonClock, ReprojectionController, reprojectionWanted, softwareWebGL } from './reproject.js';
 import { decodeHash, defaultState, encodeHash, paintsForLayout, sanitize, SHARED_KEYS, Store } from './state.js';
 import { StereoSettings } from './stereo.js';
 import { StreamClient } from './stream.js';
@@ -214,6 +214,11 @@ async function boot() {
     try { localStorage.setItem('clearcoat.reproject', on ? '1' : '0'); } catch { /* storage blocked */ }
     setReprojection(on);
   });
+  const software = softwareWebGL();
+  if (software !== null) {  // off by default here (reproject.js softwareWebGL): say why on the button
+    document.body.dataset.webglSoftware = 'true';
+    reprojectButton.title += `. Off by default in this browser: it draws WebGL in software (${software}), where the redraws cost more than they hide`;
+  }
   setReprojection(reprojectionWanted());
   $('conn-retry').addEventListener('click', () => stream.retryNow());
   view.onFrame = (preset) => stream.frame(preset);

@@ -378,8 +378,31 @@ export class Reprojector {
   }
 }
 
+const SOFTWARE_GL = /swiftshader|llvmpipe|softpipe|lavapipe|software|basic render/i;
+let softwareRenderer;
+
+/** The WebGL renderer's name where this browser draws WebGL in software (SwiftShader, llvmpipe...),
+ *  else null. There a redraw at display rate costs the page more than it hides: on the quiet 2-core
+ *  machine headless Chromium on SwiftShader took 13-16 pointer events a second with reprojection on
+ *  against 35-39 off, and received 13-16 frames a second against 17-22 (docs/page-speed.md sec. 9). */
+export function softwareWebGL() {
+  if (softwareRenderer !== undefined) return softwareRenderer;
+  softwareRenderer = null;
+  try {
+    const gl = document.createElement('canvas').getContext('webgl2');
+    if (gl) {
+      const info = gl.getExtension('WEBGL_debug_renderer_info');
+      const name = String(gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER));
+      if (SOFTWARE_GL.test(name)) softwareRenderer = name;
+      gl.getExtension('WEBGL_lose_context')?.loseContext();
+    }
+  } catch { /* no WebGL: reprojection is unavailable anyway */ }
+  return softwareRenderer;
+}
+
 /** Where reprojection is on: `?reproject=0|1` on the page's address, else the page's setting
- *  (localStorage 'clearcoat.reproject', the View panel's checkbox), else on. */
+ *  (localStorage 'clearcoat.reproject', the Hide lag button), else on unless the browser draws
+ *  WebGL in software (:func:`softwareWebGL`). */
 export function reprojectionWanted() {
   const q = new URLSearchParams(location.search).get('reproject');
   if (q === '0' || q === '1') return q === '1';
@@ -387,7 +410,7 @@ export function reprojectionWanted() {
     const stored = localStorage.getItem('clearcoat.reproject');
     if (stored === '0' || stored === '1') return stored === '1';
   } catch { /* storage blocked: the default */ }
-  return true;
+  return softwareWebGL() === null;
 }
 
 /** The state a frame shows, less what a reprojection redraws (the camera) or ignores. */
