@@ -1,10 +1,11 @@
 // Environment upload and delete: a Radiance .hdr (equirectangular, 2:1) goes to
 // POST /api/environments with a progress bar for the bytes; the server validates it with the
-// renderer's own loader. The environment list itself is the light panel's (lights.js).
+// renderer's own loader. The environment list itself is the light panel's (lights.js); the upload
+// form's file field and bar, the offered id and deleting an upload are assets.js', shared with the
+// Car panel (meshes.js).
 
 import { api } from './api.js';
-import { el } from './dom.js';
-import { assetId, ProgressBar } from './meshes.js';
+import { AssetDelete, freeId, ProgressBar, renderDeleteButton, showResult } from './assets.js';
 import { FieldErrors } from './problems.js';
 
 export class EnvironmentUpload {
@@ -17,8 +18,13 @@ export class EnvironmentUpload {
     this.bar = new ProgressBar(this.progress);
     this.fieldErrors = new FieldErrors({ file: this.errors.file, id: this.errors.file }, this.result);
     this.listErrors = new FieldErrors({ id: this.errors.environment }, this.errors.environment);
+    this.deleting = new AssetDelete({
+      noun: 'environment', store: this.store, release: this.release, request: api.deleteEnvironment,
+      fallback: () => this.list.find((e) => e.builtin)?.id ?? 'showroom',
+      slot: this.errors.environment, listErrors: this.listErrors, result: this.result, reload: () => this.load(),
+    });
     this.form.addEventListener('submit', (e) => { e.preventDefault(); this.send(); });
-    this.remove.addEventListener('click', () => this.confirmDelete());
+    this.remove.addEventListener('click', () => this.deleting.confirm(this.store.get().environment));
     this.store.subscribe((s, changed) => { if (changed.includes('environment')) this.render(); });
     this.list = [];
   }
@@ -30,29 +36,20 @@ export class EnvironmentUpload {
   }
 
   render() {
-    const cur = this.list.find((e) => e.id === this.store.get().environment);
-    this.remove.disabled = !cur || cur.builtin !== false;
+    renderDeleteButton(this.remove, this.list.find((e) => e.id === this.store.get().environment), 'environment');
   }
 
   async send() {
     const file = this.file.files[0];
     this.fieldErrors.clear();
     if (!file) { this.fieldErrors.show({ problems: [{ field: 'file', reason: 'choose a Radiance .hdr file first' }] }); return; }
-    const taken = new Set(this.list.map((e) => e.id));
-    let id = assetId(file.name);
-    for (let n = 2; taken.has(id); n++) id = `${assetId(file.name).slice(0, 60)}-${n}`;
+    const id = freeId(file.name, new Set(this.list.map((e) => e.id)));
     this.submit.disabled = true;
     this.bar.reset();
-    this.bar.set('upload', 0, `Sending ${file.name}…`);
     try {
-      const info = await api.uploadEnvironment(file, id, (f) => {
-        if (f < 1) this.bar.set('upload', f, `Sending ${file.name}: ${Math.round(100 * f)} %`);
-        else this.bar.set('load', null, 'Checking the image…');
-      });
+      const info = await api.uploadEnvironment(file, id, this.bar.sending(file, { after: ['load', 'Checking the image…'] }));
       this.bar.set('done', 1, `Loaded ${file.name}`);
-      this.result.className = 'result ok';
-      this.result.dataset.outcome = 'ok';
-      this.result.textContent = `Added the environment “${info.id}”.`;
+      showResult(this.result, 'ok', `Added the environment “${info.id}”.`);
       this.file.value = '';
       await this.load();
       this.store.update({ environment: info.id });
@@ -61,41 +58,6 @@ export class EnvironmentUpload {
       this.fieldErrors.show(err, `${file.name} was refused`);
     } finally {
       this.submit.disabled = false;
-    }
-  }
-
-  confirmDelete() {
-    const id = this.store.get().environment;
-    const box = this.errors.environment;
-    this.listErrors.clear();
-    box.hidden = false;
-    box.className = 'field-error confirm';
-    box.replaceChildren(`Delete the environment “${id}” for everyone? `,
-      el('button', { type: 'button', 'data-confirm': 'delete', onclick: () => this.delete(id) }, 'Delete'),
-      el('button', { type: 'button', 'data-confirm': 'cancel', onclick: () => { this.listErrors.clear(); box.className = 'field-error'; } }, 'Cancel'));
-  }
-
-  async delete(id) {
-    this.errors.environment.className = 'field-error';
-    this.listErrors.clear();
-    this.result.className = 'result';
-    this.result.dataset.outcome = 'busy';
-    this.result.textContent = `Deleting the environment “${id}”…`;
-    try {
-      const fallback = this.list.find((e) => e.builtin)?.id ?? 'showroom';
-      const shown = this.store.get().environment === id;
-      if (shown) await this.release({ environment: fallback });
-      try { await api.deleteEnvironment(id); } catch (err) {
-        if (shown) await this.release({ environment: id }).catch(() => {});  // refused: the view shows it again
-        throw err;
-      }
-      this.result.className = 'result ok';
-      this.result.dataset.outcome = 'ok';
-      this.result.textContent = `Deleted the environment “${id}”.`;
-      await this.load();
-    } catch (err) {
-      this.result.textContent = '';
-      this.listErrors.show(err, `“${id}” was not deleted`);
     }
   }
 }

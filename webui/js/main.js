@@ -15,6 +15,7 @@
 //   data-hash-current   'true' once the URL hash (the share link) holds the present shared state
 
 import { api } from './api.js';
+import { buildUploadForms } from './assets.js';
 import { SignIn } from './auth.js';
 import { cameraPresets } from './camera.js';
 import { Catalog } from './catalog.js';
@@ -74,6 +75,7 @@ async function watchWarmUp(hud) {
 const CONFIG_RETRY_MS = 2000;
 
 async function boot() {
+  buildUploadForms();  // the upload forms' file fields and bars, before anything looks them up
   const hud = new Hud({
     quality: $('quality'), stats: $('stats'), banner: $('conn-banner'), bannerText: $('conn-text'),
     retry: $('conn-retry'), toast: $('toast'), statsButton: $('toggle-stats'), prep: $('preparing'),

@@ -7,9 +7,12 @@
 //      on its own, and the units / up / forward overrides; POST /api/meshes with the staged token
 //      keeps the file, while GET /api/meshes/staged/{token} drives the bar through the load
 //      (parse, repair, LOD chain, saving).
-// A refusal is shown beside the control whose field the server names (problems.js).
+// A refusal is shown beside the control whose field the server names (problems.js). The upload
+// form's file field and bar, the offered id and deleting an upload are assets.js', shared with
+// the environment upload.
 
 import { api } from './api.js';
+import { AssetDelete, freeId, megabytes, ProgressBar, renderDeleteButton, showResult } from './assets.js';
 import { el } from './dom.js';
 import { FieldErrors } from './problems.js';
 
@@ -18,36 +21,8 @@ const PROGRESS_POLL_MS = 250;
 /** What the form offers for the file's units and axes (server/geometry/frame.py's Orientation). */
 export const UNITS = [['auto', 'Detect'], ['m', 'metres'], ['cm', 'centimetres'], ['mm', 'millimetres'], ['in', 'inches'], ['ft', 'feet']];
 export const AXES = ['auto', '+y', '+z', '-y', '-z', '+x', '-x'];
-/** Upload ids are 1-64 of a-z, 0-9, '-', '_' (server/api/assets.py's ASSET_ID). */
-export function assetId(filename) {
-  const stem = filename.replace(/\.[^.]*$/, '').toLowerCase().replace(/[^a-z0-9_-]+/g, '-').replace(/^[-_]+/, '');
-  return stem.slice(0, 64) || 'upload';
-}
 
 const count = (n) => (Number.isFinite(n) ? n.toLocaleString('en') : '–');
-const megabytes = (b) => `${(b / 1e6).toFixed(b < 1e7 ? 1 : 0)} MB`;
-
-/** The bar and its text: `set(phase, fraction or null for indeterminate, text)`. */
-export class ProgressBar {
-  constructor(box) {
-    this.box = box;
-    this.bar = box.querySelector('progress');
-    this.text = box.querySelector('.progress-text');
-  }
-
-  set(phase, fraction, text) {
-    this.box.hidden = false;
-    this.box.dataset.phase = phase;
-    if (fraction === null) this.bar.removeAttribute('value');
-    else this.bar.value = Math.max(0, Math.min(1, fraction));
-    this.text.textContent = text;
-    const seen = new Set((this.box.dataset.phases || '').split(',').filter(Boolean));
-    seen.add(phase);
-    this.box.dataset.phases = [...seen].join(',');
-  }
-
-  reset() { this.box.hidden = true; this.box.dataset.phases = ''; this.box.dataset.phase = ''; }
-}
 
 export class MeshPanel {
   /**
@@ -66,10 +41,14 @@ export class MeshPanel {
       units: this.errors.units, up_axis: this.errors.up_axis, forward_axis: this.errors.forward_axis,
     }, this.result);
     this.listErrors = new FieldErrors({ id: this.errors.mesh, mesh: this.errors.mesh }, this.errors.mesh);
+    this.deleting = new AssetDelete({
+      noun: 'mesh', store: this.store, release: this.release, request: api.deleteMesh, fallback: () => 'car',
+      slot: this.errors.mesh, listErrors: this.listErrors, result: this.result, reload: () => this.load(),
+    });
     this.units.replaceChildren(...UNITS.map(([v, label]) => el('option', { value: v }, label)));
     for (const s of [this.up, this.forward]) s.replaceChildren(...AXES.map((a) => el('option', { value: a }, a === 'auto' ? 'Detect' : a)));
     this.select.addEventListener('change', () => { this.listErrors.clear(); this.store.update({ mesh: this.select.value }); });
-    this.remove.addEventListener('click', () => this.confirmDelete());
+    this.remove.addEventListener('click', () => this.deleting.confirm(this.select.value));
     this.file.addEventListener('change', () => this.inspect());
     this.form.addEventListener('submit', (e) => { e.preventDefault(); this.add(); });
     this.store.subscribe((s, changed) => { if (changed.includes('mesh')) this.render(); });
@@ -96,45 +75,10 @@ export class MeshPanel {
     this.select.replaceChildren(...list.map((m) => el('option', { value: m.id, 'data-builtin': String(m.builtin) }, this.label(m))));
     this.select.value = cur;
     const m = list.find((x) => x.id === cur);
-    this.remove.disabled = !m || m.builtin;
-    this.remove.setAttribute('aria-label', m && !m.builtin ? `Delete the uploaded mesh ${m.id}` : 'Delete the uploaded mesh (built-ins cannot be deleted)');
+    renderDeleteButton(this.remove, m, 'mesh');
     this.info.textContent = m && !m.builtin
       ? `${count(m.triangles)} triangles, ${count(m.painted_triangles)} painted${m.framing ? ` · ${framingText(m.framing)}` : ''}`
       : '';
-  }
-
-  confirmDelete() {
-    const id = this.select.value;
-    this.listErrors.clear();
-    const box = this.errors.mesh;
-    box.hidden = false;
-    box.className = 'field-error confirm';
-    box.replaceChildren(`Delete the mesh “${id}” for everyone? `,
-      el('button', { type: 'button', 'data-confirm': 'delete', onclick: () => this.delete(id) }, 'Delete'),
-      el('button', { type: 'button', 'data-confirm': 'cancel', onclick: () => { this.listErrors.clear(); box.className = 'field-error'; } }, 'Cancel'));
-  }
-
-  async delete(id) {
-    this.errors.mesh.className = 'field-error';
-    this.listErrors.clear();
-    const shown = this.store.get().mesh === id;
-    this.result.className = 'result';
-    this.result.dataset.outcome = 'busy';
-    this.result.textContent = `Deleting the mesh “${id}”…`;
-    try {
-      if (shown) await this.release({ mesh: 'car' });
-      try { await api.deleteMesh(id); } catch (err) {
-        if (shown) await this.release({ mesh: id }).catch(() => {});  // refused: the view shows it again
-        throw err;
-      }
-      this.result.className = 'result ok';
-      this.result.dataset.outcome = 'ok';
-      this.result.textContent = `Deleted the mesh “${id}”.`;
-      await this.load();
-    } catch (err) {
-      this.result.textContent = '';
-      this.listErrors.show(err, `“${id}” was not deleted`);
-    }
   }
 
   /** Step 1: send the chosen file, list its materials. */
@@ -146,12 +90,8 @@ export class MeshPanel {
     this.result.textContent = '';
     if (!file) { this.bar.reset(); return; }
     this.bar.reset();
-    this.bar.set('upload', 0, `Sending ${file.name}…`);
     try {
-      this.staged = await api.inspectMesh(file, (f) => {
-        if (f < 1) this.bar.set('upload', f, `Sending ${file.name}: ${Math.round(100 * f)} % of ${megabytes(file.size)}`);
-        else this.bar.set('inspect', null, 'Reading its materials…');
-      });
+      this.staged = await api.inspectMesh(file, this.bar.sending(file, { after: ['inspect', 'Reading its materials…'], size: true }));
     } catch (err) {
       this.bar.reset();
       this.fieldErrors.show(err, `${file.name} was refused`);
@@ -163,10 +103,7 @@ export class MeshPanel {
   }
 
   showOptions(file) {
-    const taken = new Set(this.meshes.map((m) => m.id));
-    let id = assetId(file.name);
-    for (let n = 2; taken.has(id); n++) id = `${assetId(file.name).slice(0, 60)}-${n}`;
-    this.id.value = id;
+    this.id.value = freeId(file.name, new Set(this.meshes.map((m) => m.id)));
     const mats = this.staged.materials ?? [];
     this.listed = mats;  // kept for the form: a refused load spends the staged token, not the choice
     this.materials.replaceChildren(mats.length
@@ -213,10 +150,7 @@ export class MeshPanel {
     this.submit.disabled = true;
     try {
       // a refused load spends the staged file (the server removes it): send the file again
-      if (!this.staged) {
-        this.bar.set('upload', 0, `Sending ${file.name}…`);
-        this.staged = await api.inspectMesh(file, (f) => this.bar.set('upload', f, `Sending ${file.name}: ${Math.round(100 * f)} %`));
-      }
+      if (!this.staged) this.staged = await api.inspectMesh(file, this.bar.sending(file));
       const token = this.staged.staged;
       this.staged = null;
       let done = false;
@@ -236,10 +170,8 @@ export class MeshPanel {
       let info;
       try { info = await api.addMesh({ staged: token, ...fields }); } finally { done = true; }
       this.bar.set('done', 1, `Loaded ${file.name}`);
-      this.result.className = 'result ok';
-      this.result.dataset.outcome = 'ok';
-      this.result.textContent = `Added “${info.id}”: ${count(info.triangles)} triangles, ${count(info.painted_triangles)} painted`
-        + (info.framing ? `; ${framingText(info.framing)}` : '') + '.';
+      showResult(this.result, 'ok', `Added “${info.id}”: ${count(info.triangles)} triangles, ${count(info.painted_triangles)} painted`
+        + (info.framing ? `; ${framingText(info.framing)}` : '') + '.');
       this.options.hidden = true;
       this.file.value = '';
       await this.load();
