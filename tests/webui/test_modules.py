@@ -166,3 +166,42 @@ def test_the_still_badge_only_on_a_still_frame_of_the_present_state(module_page)
         cases,
     )
     assert kinds == ["still", "updating", "loading", "loading", "moving", "loading", "none"]
+
+
+def test_the_two_asset_upload_forms_come_from_one_template_with_their_ids_and_names(module_page):
+    """The Car panel's and the environment's upload forms are built from one <template>
+    (webui/js/assets.js): each keeps the ids, labels, file types and accessible names that
+    test_manage.py, tools/screenshots.py and assistive technology rely on."""
+    forms = module_page.evaluate(
+        """() => ['mesh', 'env'].map((p) => {
+             const file = document.getElementById(`${p}-file`);
+             const slot = document.getElementById(`${p}-file-error`);
+             const bar = document.getElementById(`${p}-progress`);
+             return { form: file.form.id, label: [...file.labels].map((l) => l.textContent.trim()).join(''),
+                      accept: file.accept, slot: [slot.dataset.errorFor, slot.getAttribute('role'), slot.hidden],
+                      bar: [bar.hidden, bar.querySelector('progress').getAttribute('aria-label'),
+                            bar.querySelector('.progress-text').getAttribute('aria-live')],
+                      order: [...file.form.children].map((e) => e.id || e.tagName.toLowerCase()) };
+           })"""
+    )
+    mesh, env = forms
+    assert mesh["form"] == "mesh-form" and mesh["label"] == "Add a car: glTF / GLB, OBJ, PLY or STL"
+    assert mesh["accept"] == ".glb,.gltf,.obj,.ply,.stl"
+    assert env["form"] == "env-form" and env["label"] == "Add an environment: Radiance .hdr, equirectangular 2:1"
+    assert env["accept"] == ".hdr"
+    for f, name in ((mesh, "Mesh upload progress"), (env, "Environment upload progress")):
+        assert f["slot"] == ["file", "alert", True] and f["bar"] == [True, name, "polite"]
+    # the file field, its error slot and the bar first, then what the form has of its own
+    assert mesh["order"] == ["label", "mesh-file-error", "mesh-progress", "mesh-options"]
+    assert env["order"] == ["label", "env-file-error", "env-progress", "env-submit"]
+
+
+def test_an_upload_is_offered_the_next_free_id(module_page):
+    ids = module_page.evaluate(
+        """async () => { const { freeId } = await import('/js/assets.js');
+                         return [freeId('ToyCar.glb', new Set()), freeId('ToyCar.glb', new Set(['toycar'])),
+                                 freeId('ToyCar.glb', new Set(['toycar', 'toycar-2'])), freeId('__.hdr', new Set()),
+                                 freeId('My Studio (2k).hdr', new Set()), freeId(`${'a'.repeat(70)}.glb`, new Set(['a'.repeat(64)]))]; }"""
+    )
+    # ids are 1-64 of a-z, 0-9, '-', '_' (server/api/assets.py ASSET_ID); a suffixed one stays within 64
+    assert ids == ["toycar", "toycar-2", "toycar-3", "upload", "my-studio-2k-", "a" * 60 + "-2"]
