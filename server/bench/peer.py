@@ -14,10 +14,14 @@ mouse moves wait for the page to take each one, so a page busy on its main threa
 * **The peer**: ``server/bench/trame_peer_app.py`` run by ``--trame-python`` (a side virtual
   environment with trame 4, trame-vtk and VTK; never the project's), the same car (the built-in
   mesh as loaded by the server, exported as PLY), in a browser window the size of our page's
-  canvas (the view fills it: the same pixels to render), ``interactive_ratio`` 0.5, VTK rendering
-  offscreen on EGL (llvmpipe here, as ours). Frames counted as the JPEG images the remote view
-  receives: ``URL.createObjectURL`` of an ``image/*`` blob (how vtk.js's remote view shows each
-  image), hooked before the page loads.
+  canvas (the view fills it: the same pixels to render), ``interactive_ratio`` 0.5, one sample a
+  pixel (``--peer-multisamples``; VTK's default is 8), VTK rendering offscreen on EGL (llvmpipe
+  here, as ours). Frames counted as the JPEG images the remote view receives:
+  ``URL.createObjectURL`` of an ``image/*`` blob (how vtk.js's remote view shows each image in its
+  <img>), hooked before the page loads, each with its pixel size read from the JPEG's header.
+
+The first drag of each page is a warm-up; the measured drags follow, the same series for both
+(:func:`drag_series`), with the load average at each drag's start.
 
 The figure is the ratio of delivered fps, ours over the peer's (the issue's goal: >= 3). Writes
 ``docs/results/peer.json`` and ``docs/results/peer.md``. Without ``--trame-python`` (or when it
@@ -27,6 +31,7 @@ cannot import trame) the peer is skipped with a message and only our figures are
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -34,6 +39,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -48,21 +54,40 @@ PEER_APP = Path(__file__).with_name("trame_peer_app.py")
 #: Seconds the peer has to start (imports, the PLY read, the first render) and to show an image.
 PEER_START_S = 180.0
 
-#: Seconds the peer's page settles after its first image before the first drag.
-PEER_SETTLE_S = 3.0
+#: Seconds the peer's page settles after its first full-size image before the first drag.
+PEER_SETTLE_S = 1.0
 
-#: Installed before the peer's page loads: a timestamp per image the remote view receives.
+#: Installed before the peer's page loads: a timestamp per image the remote view receives (vtk.js's
+#: ViewStream turns every image message into a blob URL for its <img>), with the image's bytes and,
+#: read from the JPEG's frame header (SOF0-3; no decode), its pixel size.
 PEER_HOOK = """(() => {
   const rec = { frames: [] }; window.__peer = rec;
+  const jpegSize = (b) => {
+    for (let i = 2; i + 9 < b.length;) {
+      if (b[i] !== 0xff) return null;
+      const marker = b[i + 1];
+      if (marker >= 0xc0 && marker <= 0xc3) return [(b[i + 7] << 8) | b[i + 8], (b[i + 5] << 8) | b[i + 6]];
+      i += 2 + ((b[i + 2] << 8) | b[i + 3]);
+    }
+    return null;
+  };
   const create = URL.createObjectURL;
   URL.createObjectURL = function (blob) {
-    if (blob && typeof blob.type === 'string' && blob.type.startsWith('image/')) rec.frames.push({ t: performance.now(), n: blob.size });
+    if (blob && typeof blob.type === 'string' && blob.type.startsWith('image/')) {
+      const frame = { t: performance.now(), n: blob.size, w: null, h: null };
+      rec.frames.push(frame);
+      blob.slice(0, 65536).arrayBuffer().then((a) => {
+        const size = jpegSize(new Uint8Array(a));
+        if (size) [frame.w, frame.h] = size;
+      });
+    }
     return create.call(URL, blob);
   };
 })()"""
 
-OURS_FRAMES = "() => window.__bench.frames.map((f) => f.t)"
-PEER_FRAMES = "() => window.__peer.frames.map((f) => f.t)"
+#: Each page's frames so far: time (``performance.now()`` ms), pixel size, bytes.
+OURS_FRAMES = "() => window.__bench.frames.map((f) => ({ t: f.t, w: f.w, h: f.h, n: f.bytes }))"
+PEER_FRAMES = "() => window.__peer.frames.map((f) => ({ t: f.t, w: f.w, h: f.h, n: f.n }))"
 
 
 def add_parser(subparsers) -> None:
@@ -75,6 +100,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--drags", type=int, default=3, help="measured drags per page (default 3)")
     p.add_argument("--warm-drags", type=int, default=1, help="unmeasured drags before them (default 1)")
     p.add_argument("--interactive-ratio", type=float, default=0.5, help="the peer's interactive_ratio (default 0.5)")
+    p.add_argument("--peer-multisamples", type=int, default=0,
+                   help="MSAA samples of the peer's render window (default 0: one sample a pixel, as our interactive "
+                        "frames; VTK's own default is 8)")  # fmt: skip
     p.add_argument("--screenshots", type=Path, default=None, help="folder for a mid-drag PNG of each page")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
     p.set_defaults(handler=run)
@@ -97,6 +125,7 @@ def drag(page, box: dict, frames_js: str, seconds: float, hz: float, shot: Path 
     """One drag across the middle of the view ``box`` (its client rect, CSS px), sweeping 0.3 of
     its width either way; frames delivered during it (``frames_js``: the page's frame
     timestamps, ``performance.now()`` ms)."""
+    load = os.getloadavg()[0]
     cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
     amplitude = 0.3 * box["width"]
     page.mouse.move(cx, cy)
@@ -115,10 +144,13 @@ def drag(page, box: dict, frames_js: str, seconds: float, hz: float, shot: Path 
     wall = time.perf_counter() - start
     t_up = float(page.evaluate("() => performance.now()"))
     page.mouse.up()
-    times = np.array([t for t in page.evaluate(frames_js) if t_down <= t <= t_up])
+    during = [f for f in page.evaluate(frames_js) if t_down <= f["t"] <= t_up]
+    times = np.array([f["t"] for f in during])
     gaps = np.diff(times)
     span_s = (t_up - t_down) / 1000.0
+    sized = [f for f in during if f.get("w") and f.get("h")]
     return {
+        "load_average": load,
         "seconds": span_s,
         "pointer_events": n,
         "pointer_hz": n / wall,
@@ -127,6 +159,9 @@ def drag(page, box: dict, frames_js: str, seconds: float, hz: float, shot: Path 
         "frame_gap_p50_ms": float(np.percentile(gaps, 50)) if len(gaps) else None,
         "frame_gap_p95_ms": float(np.percentile(gaps, 95)) if len(gaps) else None,
         "frame_gap_max_ms": float(gaps.max()) if len(gaps) else None,
+        # the frames' own pixels (ours: the interactive tier's scale; the peer's: interactive_ratio)
+        "frame_px_median": [int(np.median([f["w"] for f in sized])), int(np.median([f["h"] for f in sized]))] if sized else None,
+        "kib_per_frame": float(np.mean([f["n"] for f in during])) / 1024 if during else None,
     }
 
 
@@ -189,18 +224,19 @@ def _versions(trame_python: Path) -> dict:
     return json.loads(out.stdout)
 
 
-def measure_peer(browser, width: int, height: int, args, folder: Path, view: tuple[int, int]) -> dict:
-    """The peer in a window of ``width`` x ``height``, its view ``view`` (CSS px: our canvas's
-    size in the same window, so that both render the same pixels)."""
+@contextlib.contextmanager
+def start_peer(trame_python: Path, folder: Path, view: tuple[int, int], interactive_ratio: float = 0.5,
+               multisamples: int = 0) -> Iterator[str]:  # fmt: skip
+    """The peer app (``trame_python`` runs :data:`PEER_APP` on our car as PLY, written into
+    ``folder`` with the app's log) until the block ends; yields its page's URL once it answers."""
     import httpx
 
     ply = _export_car(folder)
     port = _free_port()
-    load = os.getloadavg()[0]
     log = open(folder / "trame.log", "w")
-    proc = subprocess.Popen([str(args.trame_python), str(PEER_APP), "--ply", str(ply), "--port", str(port),
+    proc = subprocess.Popen([str(trame_python), str(PEER_APP), "--ply", str(ply), "--port", str(port),
                              "--width", str(view[0]), "--height", str(view[1]),
-                             "--interactive-ratio", str(args.interactive_ratio)],
+                             "--interactive-ratio", str(interactive_ratio), "--multisamples", str(multisamples)],
                             stdout=log, stderr=subprocess.STDOUT)  # fmt: skip
     try:
         t0 = time.monotonic()
@@ -215,24 +251,7 @@ def measure_peer(browser, width: int, height: int, args, folder: Path, view: tup
             if time.monotonic() - t0 > PEER_START_S:
                 raise RuntimeError("the trame app did not answer")
             time.sleep(0.3)
-        ready_s = time.monotonic() - t0
-        # the browser window is the view (trame's remote view fills it): our canvas's size
-        context = browser.new_context(viewport={"width": view[0], "height": view[1]}, device_scale_factor=1.0)
-        context.add_init_script(PEER_HOOK)
-        page = context.new_page()
-        t1 = time.perf_counter()
-        page.goto(f"http://127.0.0.1:{port}/index.html")
-        page.wait_for_function("() => window.__peer && window.__peer.frames.length > 0", timeout=PEER_START_S * 1000)
-        first_s = time.perf_counter() - t1
-        # the remote view binds its interactor once mounted (after an image of its size): a drag
-        # started at the first image moved nothing
-        time.sleep(PEER_SETTLE_S)
-        box = {"x": 0, "y": 0, "width": view[0], "height": view[1]}
-        shot = args.screenshots / "peer-trame-drag.png" if args.screenshots else None
-        drags = drag_series(page, box, PEER_FRAMES, args, shot)
-        if args.screenshots:
-            page.screenshot(path=str(args.screenshots / "peer-trame-still.png"))
-        context.close()
+        yield f"http://127.0.0.1:{port}/index.html"
     finally:
         proc.terminate()  # the process this bench started, by its pid
         try:
@@ -241,8 +260,36 @@ def measure_peer(browser, width: int, height: int, args, folder: Path, view: tup
             proc.kill()
             proc.wait(5)
         log.close()
+
+
+def measure_peer(browser, args, folder: Path, view: tuple[int, int]) -> dict:
+    """The peer in a browser window of ``view`` (CSS px: our canvas's size in our window, so that
+    both render the same pixels; trame's remote view fills its window)."""
+    load = os.getloadavg()[0]
+    t0 = time.monotonic()
+    with start_peer(args.trame_python, folder, view, args.interactive_ratio, args.peer_multisamples) as url:
+        ready_s = time.monotonic() - t0
+        context = browser.new_context(viewport={"width": view[0], "height": view[1]}, device_scale_factor=1.0)
+        context.add_init_script(PEER_HOOK)
+        page = context.new_page()
+        t1 = time.perf_counter()
+        page.goto(url)
+        page.wait_for_function("() => window.__peer && window.__peer.frames.length > 0", timeout=PEER_START_S * 1000)
+        first_s = time.perf_counter() - t1
+        # the remote view is mounted once a still image of the view's own size has come (it asks
+        # for a 30 px one first, then for its size until it gets it)
+        page.wait_for_function(f"() => window.__peer.frames.some((f) => f.w === {view[0]} && f.h === {view[1]})",
+                               timeout=PEER_START_S * 1000)  # fmt: skip
+        time.sleep(PEER_SETTLE_S)
+        box = {"x": 0, "y": 0, "width": view[0], "height": view[1]}
+        shot = args.screenshots / "peer-trame-drag.png" if args.screenshots else None
+        drags = drag_series(page, box, PEER_FRAMES, args, shot)
+        if args.screenshots:
+            time.sleep(2.0)  # the still image after the drag
+            page.screenshot(path=str(args.screenshots / "peer-trame-still.png"))
+        context.close()
     return {"page": "trame VtkRemoteView", "view_px": list(view), "versions": _versions(args.trame_python),
-            "interactive_ratio": args.interactive_ratio,
+            "interactive_ratio": args.interactive_ratio, "multisamples": args.peer_multisamples,
             "ready_s": ready_s, "first_frame_s": first_s, "load_average_start": load,
             "load_average_end": os.getloadavg()[0], **_summary(drags)}  # fmt: skip
 
@@ -262,8 +309,8 @@ def markdown(report: dict) -> str:
         f"{report['hz']:g} Hz; {report.get('warm_drags', 1)} warm-up drag(s), then {report['drags']} measured, one page after the other in one run.",
         "",
         "| page | delivered fps (median, all drags) | per drag | gap p50 / p95 / max ms (first measured) "
-        "| pointer events taken /s | load start→end |",
-        "|---|---|---|---|---|---|",
+        "| frame px (median) | KiB / frame | pointer events taken /s | load start→end |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in report["pages"]:
         d = r["drags"][0]
@@ -271,10 +318,14 @@ def markdown(report: dict) -> str:
         name = r["page"] + f" {r['view_px'][0]}×{r['view_px'][1]}"
         if "versions" in r:
             v = r["versions"]
-            name += f" (trame {v['trame']}, trame-vtk {v['trame-vtk']}, VTK {v['vtk']}, interactive_ratio {r['interactive_ratio']:g})"
+            name += (f" (trame {v['trame']}, trame-vtk {v['trame-vtk']}, VTK {v['vtk']}, interactive_ratio {r['interactive_ratio']:g}, "
+                     f"MSAA {r.get('multisamples', 8)})")  # fmt: skip
         gaps = f"{_f(d['frame_gap_p50_ms'], '.0f')} / {_f(d['frame_gap_p95_ms'], '.0f')} / "
+        px = [x["frame_px_median"] for x in r["drags"] if x.get("frame_px_median")]
+        kib = [x["kib_per_frame"] for x in r["drags"] if x.get("kib_per_frame")]
         lines.append(f"| {name} | {_f(r['fps_median'])}, {_f(r.get('fps_mean'), '.2f')} | {per} | {gaps}"
-                     f"{_f(d['frame_gap_max_ms'], '.0f')} | {_f(r['pointer_hz_median'])} | "
+                     f"{_f(d['frame_gap_max_ms'], '.0f')} | {'×'.join(str(v) for v in px[len(px) // 2]) if px else '–'} | "
+                     f"{_f(float(np.median(kib)) if kib else None)} | {_f(r['pointer_hz_median'])} | "
                      f"{r['load_average_start']:.1f}→{r['load_average_end']:.1f} |")  # fmt: skip
     if report.get("peer_skipped"):
         lines += ["", f"Peer skipped: {report['peer_skipped']}."]
@@ -305,7 +356,7 @@ def run(args: argparse.Namespace) -> int:
             pages.append(measure_ours(browser, width, height, args))
             if not skipped:
                 print("\ntrame ...", flush=True)
-                pages.append(measure_peer(browser, width, height, args, Path(tmp), tuple(pages[0]["view_px"])))
+                pages.append(measure_peer(browser, args, Path(tmp), tuple(pages[0]["view_px"])))
             for r in pages:
                 print(f"  {r['page']}: {_f(r['fps_median'])} fps delivered (drags: "
                       + ", ".join(_f(d["fps"]) for d in r["drags"]) + f"), pointer events taken {_f(r['pointer_hz_median'])}/s, "
