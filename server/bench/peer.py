@@ -103,6 +103,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--peer-multisamples", type=int, default=0,
                    help="MSAA samples of the peer's render window (default 0: one sample a pixel, as our interactive "
                         "frames; VTK's own default is 8)")  # fmt: skip
+    p.add_argument("--reproject-off", action="store_true",
+                   help="also our page with its reprojection off (?reproject=0), on the same server")
     p.add_argument("--screenshots", type=Path, default=None, help="folder for a mid-drag PNG of each page")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
     p.set_defaults(handler=run)
@@ -174,21 +176,29 @@ def _summary(drags: list[dict]) -> dict:
             "pointer_hz_median": float(np.median([d["pointer_hz"] for d in drags]))}  # fmt: skip
 
 
-def measure_ours(browser, width: int, height: int, args) -> dict:
-    load = os.getloadavg()[0]
+def measure_ours(browser, width: int, height: int, args) -> list[dict]:
+    """Our page as the product opens it; with ``args.reproject_off`` then, on the same server, with
+    the page's reprojection off (``?reproject=0``: no redraw at display rate in the page)."""
     server = ServerProcess([])
+    pages = []
     try:
         ready_s = server.wait_ready()
-        context, page, first_s, _ = _open(browser, server.http + "/", width, height, 1.0)
-        box = page.evaluate(INSTRUMENT)  # the canvas's client rect
-        shot = args.screenshots / "peer-ours-drag.png" if args.screenshots else None
-        drags = drag_series(page, box, OURS_FRAMES, args, shot)
-        context.close()
+        variants = [("clearcoat", "/", "peer-ours-drag.png")]
+        if args.reproject_off:
+            variants.append(("clearcoat, reprojection off", "/?reproject=0", "peer-ours-noreproject-drag.png"))
+        for name, path, picture in variants:
+            load = os.getloadavg()[0]
+            context, page, first_s, _ = _open(browser, server.http + path, width, height, 1.0)
+            box = page.evaluate(INSTRUMENT)  # the canvas's client rect
+            shot = args.screenshots / picture if args.screenshots else None
+            drags = drag_series(page, box, OURS_FRAMES, args, shot)
+            context.close()
+            pages.append({"page": name, "view_px": [round(box["width"]), round(box["height"])], "ready_s": ready_s,
+                          "first_frame_s": first_s, "load_average_start": load,
+                          "load_average_end": os.getloadavg()[0], **_summary(drags)})  # fmt: skip
     finally:
         server.stop()
-    return {"page": "clearcoat", "view_px": [round(box["width"]), round(box["height"])], "ready_s": ready_s,
-            "first_frame_s": first_s, "load_average_start": load,
-            "load_average_end": os.getloadavg()[0], **_summary(drags)}  # fmt: skip
+    return pages
 
 
 def _export_car(folder: Path) -> Path:
@@ -333,6 +343,8 @@ def markdown(report: dict) -> str:
         lines += ["", f"**Ratio of delivered fps, ours / trame: median drag {_f(report.get('fps_ratio'), '.2f')}, "
                       f"all measured drags {_f(report.get('fps_ratio_all_drags'), '.2f')}** (goal ≥ 3; '–': the peer "
                       "delivered no frame in its median drag)."]  # fmt: skip
+        if report.get("fps_ratio_reproject_off"):
+            lines += ["", f"With our page's reprojection off: {_f(report['fps_ratio_reproject_off'], '.2f')} (median drags)."]
     return "\n".join(lines) + "\n"
 
 
@@ -353,7 +365,7 @@ def run(args: argparse.Namespace) -> int:
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
         try:
             print("\nours ...", flush=True)
-            pages.append(measure_ours(browser, width, height, args))
+            pages.extend(measure_ours(browser, width, height, args))
             if not skipped:
                 print("\ntrame ...", flush=True)
                 pages.append(measure_peer(browser, args, Path(tmp), tuple(pages[0]["view_px"])))
@@ -363,13 +375,17 @@ def run(args: argparse.Namespace) -> int:
                       f"load {r['load_average_start']:.1f} -> {r['load_average_end']:.1f}")  # fmt: skip
         finally:
             browser.close()
-    ratio = ratio_mean = None
-    if len(pages) == 2:
-        if pages[0]["fps_median"] and pages[1]["fps_median"]:
-            ratio = pages[0]["fps_median"] / pages[1]["fps_median"]
-        if pages[0]["fps_mean"] and pages[1]["fps_mean"]:
-            ratio_mean = pages[0]["fps_mean"] / pages[1]["fps_mean"]
-        print(f"\nours / trame delivered fps: median {_f(ratio, '.2f')}, all drags {_f(ratio_mean, '.2f')} (goal >= 3)")
+    ratio = ratio_mean = ratio_off = None
+    if not skipped:
+        peer = pages[-1]
+        if pages[0]["fps_median"] and peer["fps_median"]:
+            ratio = pages[0]["fps_median"] / peer["fps_median"]
+        if pages[0]["fps_mean"] and peer["fps_mean"]:
+            ratio_mean = pages[0]["fps_mean"] / peer["fps_mean"]
+        if len(pages) == 3 and pages[1]["fps_median"] and peer["fps_median"]:
+            ratio_off = pages[1]["fps_median"] / peer["fps_median"]
+        print(f"\nours / trame delivered fps: median {_f(ratio, '.2f')}, all drags {_f(ratio_mean, '.2f')} (goal >= 3)"
+              + (f"; reprojection off {_f(ratio_off, '.2f')}" if ratio_off else ""))  # fmt: skip
     report = {
         "bench": "peer",
         "machine": host,
@@ -383,6 +399,7 @@ def run(args: argparse.Namespace) -> int:
         "pages": pages,
         "fps_ratio": ratio,
         "fps_ratio_all_drags": ratio_mean,
+        "fps_ratio_reproject_off": ratio_off,
         "peer_skipped": skipped,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
