@@ -11,13 +11,18 @@ import numpy as np
 
 from server.paint import colorimetry
 from server.plan.camera import look_at, perspective
-from server.render.passes.reflection import mirrored_view, oblique_projection
-from server.scene import Camera, Stage
+from server.render import stage
+from server.render.passes.reflection import ReflectionPass, mirrored_view, oblique_projection
+from server.scene import Camera, SceneState, Stage, Viewport
 
 from .test_stage import SIZE, _floor_points, _state, reflection_input
 
 LOW = Camera(elevation_deg=8.0, distance_m=8.0)
 W = np.asarray(colorimetry.LUMINANCE_WEIGHTS)
+#: The default view's floor where the car is seen in it, 1280 x 720: mean ΔE00 of the frame with
+#: the car in the floor against without, the reflection at 0.35 and at 0.5 of the frame; and the
+#: fix's change at 0.5 (measured, 120,674 px).
+MEASURED_035, MEASURED_05, MEASURED_05_CHANGE = 4.48, 4.50, 0.00043
 
 
 def test_oblique_near_plane_clips_below_the_floor():
@@ -121,3 +126,55 @@ def test_each_eye_and_each_grid_cell_has_the_car_in_its_floor(renderer):
             rows = slice(SIZE[1] - (y + h), SIZE[1] - y)  # GL rows from the bottom
             # measured 1,417-1,435 px a cell (160 x 180 cells of a 320 x 180 frame)
             assert changed[rows, x:x + w].sum() > 500, (layout, cell.scissor)
+
+
+def _last_mip_as_mean(monkeypatch):
+    """The reflection's "whole mean" as it was before the fix: the distance mip chain's 1 x 1 level
+    (what ``textureLod(u_reflection_distance, uv, 16.0)`` read), copied into the mean target."""
+    reduce = ReflectionPass._reduce
+
+    def last_level(self, distance):
+        mean = reduce(self, distance)
+        level = int(np.log2(max(distance.size)))
+        mean.write(np.frombuffer(distance.read(level=level), np.float16).astype(np.float32).tobytes())
+        return mean
+
+    monkeypatch.setattr(ReflectionPass, "_reduce", last_level)
+
+
+def test_the_car_is_in_the_floor_at_any_reflection_scale(renderer, monkeypatch):
+    # the product's default view at 1280 x 720, the reflection at 0.35 of it (448 x 252) and at
+    # the product's 0.5 (640 x 360): at 0.35 the mip chain's last level had missed the car (its
+    # reflection lies in the texture's bottom rows; Mesa's 3 -> 1 reduction keeps the middle
+    # one), so the floor drew none
+    state = SceneState(viewport=Viewport(width_px=1280, height_px=720))
+    size = (1280, 720)
+    renderer.stage.car_reflection = False
+    try:
+        off = renderer.render_linear(state, size=size)
+    finally:
+        renderer.stage.car_reflection = True
+    seen = (off[..., 3] < 1e-3) & (reflection_input(renderer, state, size)[..., 3] > 0.5)
+    assert seen.sum() > 50_000  # measured 120,674 px of floor show the car at 0.5
+
+    def frame(scale, old=False):
+        with monkeypatch.context() as patch:
+            patch.setattr(stage, "REFLECTION_SCALE", scale)
+            if old:
+                _last_mip_as_mean(patch)
+            return renderer.render_linear(state, size=size)
+
+    def delta_E(a, b):
+        return colorimetry.image_delta_E(colorimetry.display_encode(a[..., :3]), colorimetry.display_encode(b[..., :3]),
+                                         seen)
+
+    for scale, measured in ((0.35, MEASURED_035), (0.5, MEASURED_05)):
+        against_off = delta_E(frame(scale), off)
+        assert 0.5 * measured < against_off.mean < 2.0 * measured, (scale, against_off)
+    # before the fix: no car in the floor at 0.35, the frame without it but for rounding
+    # (F (0 + Env ao) against F Env ao in the half-float target: measured max 1 ulp)
+    old = delta_E(frame(0.35, old=True), off)
+    assert old.mean < 0.01
+    # and at the product's 0.5 the fix changes next to nothing (max 0.06): the "beyond the car"
+    # term (1 % of the blur's distance estimate) is now the true mean, not the last level's sample
+    assert delta_E(frame(0.5), frame(0.5, old=True)).mean < 3 * MEASURED_05_CHANGE

@@ -7,10 +7,29 @@
 // p: the depth unprojected through the mirrored view (it is the real car point); x: where the
 // line from the mirrored eye E' = (e.x, -e.y, e.z) to p crosses the floor y = 0,
 //   x = E' + t (p - E'), t = e.y / (p.y + e.y),  so  d = (1 - t) |p - E'|.
+// REDUCE: the whole reflection's mean (a d, a) into a 1 x 1 target, every texel of mip level
+// u_level summed in one fragment (the floor's "beyond the car" term and its "no car at all" test).
+// Not the chain's last level: glGenerateMipmap of an odd-sized level is not a box average on
+// Mesa (a bilinear blit: 3 -> 1 takes the middle texel alone), so the 1 x 1 level of a 448 x 252
+// reflection is a sample of the middle rows, 0 where the car is in the bottom ones.
 #if defined VERTEX_SHADER
 void main() {
     vec2 p = vec2(float((gl_VertexID & 1) << 2) - 1.0, float((gl_VertexID & 2) << 1) - 1.0);
     gl_Position = vec4(p, 0.0, 1.0);
+}
+#elif defined FRAGMENT_SHADER && defined REDUCE
+uniform sampler2D u_distance;
+uniform int u_level;
+out vec4 f_mean;
+void main() {
+    ivec2 size = textureSize(u_distance, u_level);
+    vec2 sum = vec2(0.0);
+    for (int y = 0; y < size.y; ++y) {
+        vec2 row = vec2(0.0);  // a row at a time: fewer large-plus-small float sums
+        for (int x = 0; x < size.x; ++x) row += texelFetch(u_distance, ivec2(x, y), u_level).rg;
+        sum += row;
+    }
+    f_mean = vec4(sum / float(size.x * size.y), 0.0, 0.0);
 }
 #elif defined FRAGMENT_SHADER
 uniform sampler2D u_depth;

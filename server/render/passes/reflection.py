@@ -15,7 +15,13 @@ where its reflection is seen), through the floor's Fresnel (4-10 % at the angles
 at), so its errors are attenuated that much. The colour is scene-linear, premultiplied, alpha the
 coverage, with a mip chain; beside it the distance pass (reflection.glsl) writes the
 coverage-weighted distance floor -> car per texel, with its own mips: the stage pass blurs the
-reflection by the floor's roughness with a mip level chosen from that distance.
+reflection by the floor's roughness with a mip level chosen from that distance; and a 1 x 1
+target its mean over the whole reflection (the REDUCE variant: every texel of a mip level of at
+most :data:`MEAN_TEXELS` summed). Not the mip chain's last level: Mesa's glGenerateMipmap halves
+an odd-sized level with a bilinear blit, no box average (3 -> 1 takes the middle texel alone), so
+at a 448 x 252 reflection (:data:`REFLECTION_SCALE` 0.35 of 1280 x 720) the 1 x 1 level sampled
+the middle rows only, 0 with the car in the bottom ones, and the floor took that for "no car in
+the reflection at all" (tests/render/test_floor_reflection.py holds it at several scales).
 """
 
 from __future__ import annotations
@@ -38,6 +44,17 @@ REFLECTION_SCALE = 0.5
 #: against 47 ms at half (the coarse car at 640 x 360 on llvmpipe), docs/stage.md.
 INTERACTIVE_REFLECTION_SCALE = 0.25
 MIRROR = np.diag([1.0, -1.0, 1.0, 1.0])
+#: The whole reflection's mean is summed from the finest mip level of at most this many texels:
+#: level 3 (80 x 45) of the still frame's 640 x 360, a few thousand fetches in one fragment.
+MEAN_TEXELS = 8192
+
+
+def mean_level(size: tuple[int, int], texels: int = MEAN_TEXELS) -> int:
+    """The finest mip level of a ``size`` texture with at most ``texels`` texels."""
+    level = 0
+    while max(1, size[0] >> level) * max(1, size[1] >> level) > texels:
+        level += 1
+    return level
 
 
 def mirrored_view(view: np.ndarray) -> np.ndarray:
@@ -85,6 +102,8 @@ class ReflectionImage:
         Scene-linear premultiplied RGB, alpha the car's coverage; mipmapped.
     distance : moderngl.Texture
         RG: (coverage x distance floor -> car in metres, coverage); mipmapped.
+    mean : moderngl.Texture
+        1 x 1 RG: ``distance``'s mean over the whole reflection.
     texels_per_rad : float
         Texels of the reflection per radian of view at the image centre (its focal length).
     scale : float
@@ -93,6 +112,7 @@ class ReflectionImage:
 
     colour: moderngl.Texture
     distance: moderngl.Texture
+    mean: moderngl.Texture
     texels_per_rad: float
     scale: float = REFLECTION_SCALE
 
@@ -122,6 +142,8 @@ class ReflectionPass:
         self._current: _Targets | None = None
         self._cell_height = 1
         self._vao: moderngl.VertexArray | None = None
+        self._mean_vao: moderngl.VertexArray | None = None
+        self._mean: tuple[moderngl.Texture, moderngl.Framebuffer] | None = None
 
     def _targets_for(self, size: tuple[int, int]) -> _Targets:
         targets = self._targets.get(size)
@@ -181,9 +203,29 @@ class ReflectionPass:
         for texture in (targets.colour, targets.distance):
             texture.build_mipmaps()
             texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        mean = self._reduce(targets.distance)
         texels_per_rad = 0.5 * float(projection[1, 1]) * targets.colour.size[1]
         scale = targets.colour.size[1] / max(self._cell_height, 1)
-        return ReflectionImage(targets.colour, targets.distance, texels_per_rad, scale)
+        return ReflectionImage(targets.colour, targets.distance, mean, texels_per_rad, scale)
+
+    def _reduce(self, distance: moderngl.Texture) -> moderngl.Texture:
+        """``distance``'s mean over the whole reflection into the 1 x 1 target (REDUCE)."""
+        ctx = self.ctx
+        if self._mean is None:
+            texture = ctx.texture((1, 1), 2, dtype="f4")
+            texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self._mean = (texture, ctx.framebuffer([texture]))
+        texture, fbo = self._mean
+        program = self.programs.get(SHADER, {"REDUCE": True})
+        fbo.use()
+        fbo.viewport = (0, 0, 1, 1)
+        distance.use(location=0)
+        program["u_distance"].value = 0
+        program["u_level"].value = mean_level(distance.size)
+        if self._mean_vao is None:
+            self._mean_vao = ctx.vertex_array(program, [])
+        self._mean_vao.render(moderngl.TRIANGLES, vertices=3)
+        return texture
 
     def release(self) -> None:
         park_framebuffer(self.ctx)
@@ -191,6 +233,11 @@ class ReflectionPass:
             targets.release()
         self._targets.clear()
         self._current = None
-        if self._vao is not None:
-            self._vao.release()
-            self._vao = None
+        for vao in (self._vao, self._mean_vao):
+            if vao is not None:
+                vao.release()
+        self._vao = self._mean_vao = None
+        if self._mean is not None:
+            for obj in reversed(self._mean):
+                obj.release()
+            self._mean = None

@@ -34,6 +34,7 @@ uniform float u_radius;
 #if defined FLOOR_REFLECTION
 uniform sampler2D u_reflection;           // the mirrored car: premultiplied linear RGB, a coverage; mips
 uniform sampler2D u_reflection_distance;  // (a d, a): coverage-weighted distance floor -> car, metres; mips
+uniform sampler2D u_reflection_mean;      // 1 x 1: its mean over the whole reflection (reflection.glsl REDUCE)
 uniform float u_reflection_texels_per_rad;
 uniform float u_blur_tan;                 // tan of the floor's blur lobe (shading.floor_blur_rad)
 uniform float u_near_car_lod;             // STAGE_VERTEX: the distance mip of ~64 cell pixels
@@ -92,10 +93,11 @@ vec3 backdrop_direction(vec3 o, vec3 d) {
 // standard deviation 2^L / sqrt(12) of a Gaussian: L = log2(sqrt(12) r). D from the distance
 // mips (coverage-weighted sums, trilinear: continuous across the frame, so the blur has no step):
 // the covered texels at level 1 where there are some, their neighbourhood at level 4 beside the
-// car, the whole reflection's mean beyond, each level weighted 10x the next coarser one.
+// car, the whole reflection's mean beyond (u_reflection_mean: the chain's last level is not a
+// mean on Mesa, reflection.glsl REDUCE), each level weighted 10x the next coarser one.
 vec4 floor_reflection(vec3 x) {
     vec2 uv = g_ndc * 0.5 + 0.5;
-    vec2 all_ = textureLod(u_reflection_distance, uv, 16.0).rg;
+    vec2 all_ = texelFetch(u_reflection_mean, ivec2(0), 0).rg;
     if (all_.g <= 1e-9) return vec4(0.0);  // no car in the reflection at all
     vec2 wide = textureLod(u_reflection_distance, uv, 4.0).rg;
     vec2 fine = textureLod(u_reflection_distance, uv, 1.0).rg;

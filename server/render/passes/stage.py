@@ -113,7 +113,8 @@ class StagePass:
         units = {"u_env": environment.cube(0.0), "u_env_rough": environment.cube(terms.blur_rad),
                  "u_occlusion": self.occlusion(bake)}
         if reflection is not None:
-            units.update({"u_reflection": reflection.colour, "u_reflection_distance": reflection.distance})
+            units.update({"u_reflection": reflection.colour, "u_reflection_distance": reflection.distance,
+                          "u_reflection_mean": reflection.mean})
             set_uniforms(program, {"u_reflection_texels_per_rad": reflection.texels_per_rad,
                                    # the interactive grid's "near the car" test: mip of ~64 cell pixels
                                    "u_near_car_lod": float(np.log2(max(64.0 * reflection.scale, 1.0))),
