@@ -7,8 +7,10 @@ array, the work a streamed frame costs before JPEG encoding):
   (explicit, vertex, spheremap) x lights (1, 4, 16, 64), full model, no AA; plus the quality
   tiers (interactive: scale 0.5, no AA; still: full size, 4x MSAA).
 * ``ablation``: the still frame at 1280 x 720 with one feature changed at a time (2x MSAA, one
-  sample, no ambient term, one program for the unpainted parts, the stage off or studio), and the
-  interactive tier with the stage on and off, timed round-robin; prints the stage's cost ratio.
+  sample, no ambient term, one program for the unpainted parts, the stage off (and with it the
+  car in the floor), the car in the floor off with the stage on, the studio stage), and the
+  interactive tier with the stage on and off, timed round-robin; prints the stage's and the
+  reflection's cost ratios.
 * ``table1``: the paper's Table 1 (sec. 3.3): 500 x 500, the car body, rows colour / + particles /
   + correction / + environment / colour + orange peel + environment / all six, explicit and
   sphere map (the paper's "sphere map" = our ``spheremap`` light mode with the environment as a
@@ -159,32 +161,50 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
-#: What one feature of the still frame costs: (label, samples, SceneState update, one program for
-#: unpainted parts). Each against the first row, the product's still frame.
-#: Samples 0: the interactive tier (``Renderer.render(state, 'interactive')``: its scale, one
-#: sample, the coarse car), so the stage's cost is measured in both tiers. The last element: the
-#: glass drawn opaque (``SurfacePass.glass_apart`` False), which with the stage off is the frame
-#: before issue 17 (flat background, dark opaque glass): the baseline of the stage's cost.
+#: What one feature of the still frame costs: (label, samples, SceneState update, switches). Each
+#: against the first row, the product's still frame. Samples 0: the interactive tier
+#: (``Renderer.render(state, 'interactive')``: its scale, one sample, the coarse car), so the
+#: stage's cost is measured in both tiers. Switches (absent: as the product runs): ``whole`` one
+#: program for the unpainted parts too; ``opaque_glass`` the glass drawn opaque
+#: (``SurfacePass.glass_apart`` False), which with the stage off is the frame before issue 17
+#: (flat background, dark opaque glass): the baseline of the stage's cost; ``reflection`` False:
+#: no car in the floor (``StageRenderer.car_reflection``), the floor reflecting the environment
+#: alone. The stage off has no floor, so no reflection either: the stage's rows toggle it with
+#: the stage, the reflection's row toggles it alone.
 BEFORE_STILL = "before the stage: stage off, glass opaque"
 BEFORE_INTERACTIVE = "interactive tier, before the stage: stage off, glass opaque"
-ABLATION = (
-    ("still frame: 4x MSAA, ambient, unpainted parts apart, stage, glass", 4, {}, False, False),
-    ("2x MSAA", 2, {}, False, False),
-    ("1 sample", 1, {}, False, False),
-    ("ambient term off", 4, {"ambient": False}, False, False),
-    ("one program for unpainted parts too", 4, {}, True, False),
-    ("stage off (flat background, no floor)", 4, {"stage": "off"}, False, False),
-    ("studio stage", 4, {"stage": "studio"}, False, False),
-    (BEFORE_STILL, 4, {"stage": "off"}, False, True),
-    ("interactive tier, stage, glass", 0, {}, False, False),
-    ("interactive tier, stage off", 0, {"stage": "off"}, False, False),
-    (BEFORE_INTERACTIVE, 0, {"stage": "off"}, False, True),
+STILL = "still frame: 4x MSAA, ambient, unpainted parts apart, stage, glass, car in the floor"
+STAGE_OFF = "stage off (flat background, no floor, no reflection)"
+NO_REFLECTION = "car in the floor off (stage on)"
+INTERACTIVE = "interactive tier, stage, glass"
+ABLATION: tuple[tuple[str, int, dict, dict], ...] = (
+    (STILL, 4, {}, {}),
+    ("2x MSAA", 2, {}, {}),
+    ("1 sample", 1, {}, {}),
+    ("ambient term off", 4, {"ambient": False}, {}),
+    ("one program for unpainted parts too", 4, {}, {"whole": True}),
+    (STAGE_OFF, 4, {"stage": "off"}, {}),
+    (NO_REFLECTION, 4, {}, {"reflection": False}),
+    ("studio stage", 4, {"stage": "studio"}, {}),
+    (BEFORE_STILL, 4, {"stage": "off"}, {"opaque_glass": True}),
+    (INTERACTIVE, 0, {}, {}),
+    ("interactive tier, stage off", 0, {"stage": "off"}, {}),
+    (BEFORE_INTERACTIVE, 0, {"stage": "off"}, {"opaque_glass": True}),
+)
+#: The ratios printed after the rows: (label, numerator row, denominator row). The second is
+#: issue 17's budget for the still frame (the stage with everything it brings against none: 1.3x).
+ABLATION_RATIOS = (
+    ("stage and glass, still: after / before", STILL, BEFORE_STILL),
+    ("stage and glass, interactive: after / before", INTERACTIVE, BEFORE_INTERACTIVE),
+    ("stage with the car in the floor, still: stage on / stage off", STILL, STAGE_OFF),
+    ("car in the floor, still: on / off (stage on)", STILL, NO_REFLECTION),
 )
 
 
 def run_ablation(renderer, repeats, budget_s, log, size=(1280, 720)) -> list[dict]:
     """Frame time of the default still state at ``size`` with one feature changed at a time
-    (ABLATION), the variants timed round-robin in one process so machine load hits each alike."""
+    (ABLATION), the variants timed round-robin in one process so machine load hits each alike;
+    then the ratios of ABLATION_RATIOS."""
     import time
 
     import numpy as np
@@ -193,13 +213,14 @@ def run_ablation(renderer, repeats, budget_s, log, size=(1280, 720)) -> list[dic
 
     base = SceneState(paints=[BENCH_PAINT], mesh="car", viewport={"width_px": size[0], "height_px": size[1]})
     variants = [(label, samples, base.model_copy(update={k: Stage(kind=v) if k == "stage" else v
-                                                         for k, v in update.items()}), (whole, opaque_glass))
-                for label, samples, update, whole, opaque_glass in ABLATION]
+                                                         for k, v in update.items()}), switches)
+                for label, samples, update, switches in ABLATION]
+    product_reflection = renderer.stage.car_reflection
 
     def render(samples, state, switches):
-        whole, opaque_glass = switches
-        renderer.surface.split_unpainted = not whole
-        renderer.surface.glass_apart = not opaque_glass
+        renderer.surface.split_unpainted = not switches.get("whole", False)
+        renderer.surface.glass_apart = not switches.get("opaque_glass", False)
+        renderer.stage.car_reflection = switches.get("reflection", product_reflection)
         try:
             if samples == 0:
                 renderer.render(state, "interactive")
@@ -208,17 +229,18 @@ def run_ablation(renderer, repeats, budget_s, log, size=(1280, 720)) -> list[dic
         finally:
             renderer.surface.split_unpainted = True
             renderer.surface.glass_apart = True
+            renderer.stage.car_reflection = product_reflection
 
-    for _, samples, state, whole in variants:  # compile and upload outside the timing
-        render(samples, state, whole)
+    for _, samples, state, switches in variants:  # compile and upload outside the timing
+        render(samples, state, switches)
     times: dict[str, list[float]] = {label: [] for label, *_ in variants}
     start = time.perf_counter()
     for round_ in range(max(repeats, 3)):
         if round_ >= 3 and time.perf_counter() - start > budget_s * len(variants):
             break
-        for label, samples, state, whole in variants:
+        for label, samples, state, switches in variants:
             t0 = time.perf_counter()
-            render(samples, state, whole)
+            render(samples, state, switches)
             times[label].append(time.perf_counter() - t0)
     reference = float(np.median(times[variants[0][0]]))
     rows = []
@@ -230,14 +252,12 @@ def run_ablation(renderer, repeats, budget_s, log, size=(1280, 720)) -> list[dic
         rows.append(row)
         log(row)
     by_label = {row["variant"]: row["ms_median"] for row in rows}
-    for tier, on, off in (("still", variants[0][0], BEFORE_STILL),
-                          ("interactive", "interactive tier, stage, glass", BEFORE_INTERACTIVE)):
+    for label, on, off in ABLATION_RATIOS:
         if on in by_label and off in by_label and by_label[off] > 0:
-            row = {"size": f"{size[0]}x{size[1]}", "tier": "ablation", "variant": f"stage and glass, {tier}: after / before",
+            row = {"size": f"{size[0]}x{size[1]}", "tier": "ablation", "variant": label,
                    "ratio": round(by_label[on] / by_label[off], 3), "ms_median": by_label[on], "fps": 0.0}
             rows.append(row)
-            print(f"stage and glass, {tier} tier: {by_label[on]:.1f} / {by_label[off]:.1f} ms = {row['ratio']:.3f}x "
-                  "(after / before, one run)", flush=True)
+            print(f"{label}: {by_label[on]:.1f} / {by_label[off]:.1f} ms = {row['ratio']:.3f}x (one run)", flush=True)
     return rows
 
 
@@ -313,21 +333,25 @@ def run(args: argparse.Namespace) -> int:
     print(f"machine: {info['cpu']}, {info['cores']} cores, {info['gl_renderer']}; car {mesh.triangles} triangles")
     sizes = [(500, 500)] if args.quick else [(500, 500), (1280, 720)]
     light_counts = (1, 64) if args.quick else (1, 4, 16, 64)
-    result: dict = {"machine": info, "matrix": [], "table1": [], "ablation": []}
+    # the parts not run keep their rows from the file, and the machine each part was measured on
+    result: dict = {"machine": info, "machines": {}, "matrix": [], "table1": [], "ablation": []}
     if args.out.exists():
         try:
             result.update({k: v for k, v in json.loads(args.out.read_text()).items()
-                           if k in ("matrix", "table1", "ablation", "reflection")})
+                           if k in ("machines", "matrix", "table1", "ablation", "reflection")})
         except (ValueError, OSError):
             pass
-    if args.part in ("all", "matrix"):
-        result["matrix"] = run_matrix(renderer, sizes, light_counts, args.repeats, args.budget_s, _print_row)
-    if args.part in ("all", "table1"):
-        result["table1"] = run_table1(renderer, light_counts, args.repeats, args.budget_s, _print_row)
-    if args.part in ("all", "ablation"):
-        result["ablation"] = run_ablation(renderer, args.repeats, args.budget_s, _print_row)
-    if args.part == "reflection":
-        result["reflection"] = run_reflection(renderer, args.repeats, args.budget_s, _print_row)
+    parts = {"matrix": lambda: run_matrix(renderer, sizes, light_counts, args.repeats, args.budget_s, _print_row),
+             "table1": lambda: run_table1(renderer, light_counts, args.repeats, args.budget_s, _print_row),
+             "ablation": lambda: run_ablation(renderer, args.repeats, args.budget_s, _print_row),
+             "reflection": lambda: run_reflection(renderer, args.repeats, args.budget_s, _print_row)}
+    for part, run_part in parts.items():
+        if args.part == part or (args.part == "all" and part != "reflection"):
+            load = os.getloadavg()[0]
+            result[part] = run_part()
+            result["machines"][part] = {**info, "when": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                                        "repeats": args.repeats, "budget_s": args.budget_s,
+                                        "load_average_1min": [round(load, 1), round(os.getloadavg()[0], 1)]}
     result["machine"] = info
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
