@@ -31,7 +31,8 @@ offset  type       field           meaning
 ======  =========  ==============  ==========================================================
 0       4s         magic           ``b"CCD1"``
 4       u16        block_bytes     length of this block header (156); the data starts here
-6       u8         encoding        1: zlib (RFC 1950) of little-endian u16 codes
+6       u8         encoding        2: zlib (RFC 1950) of the codes' row deltas as two byte planes
+                                   (:func:`pack_codes`); 1: zlib of little-endian u16 codes
 7       u8         stride          frame pixels per depth sample, each way
 8       u16        width           depth samples per row
 10      u16        height          depth rows (top row first)
@@ -45,6 +46,13 @@ offset  type       field           meaning
 ======  =========  ==============  ==========================================================
 
 Code 65535 marks a sample where nothing was drawn (the background or the stage's backdrop).
+
+Encoding 2, what the server sends: per row, each code minus the one to its left (the first minus
+0), modulo 2**16; then the low bytes of all those deltas, top row first, then the high bytes;
+zlib of that. A car's surface changes smoothly from sample to sample, so the deltas are small (the
+high-byte plane almost all 0x00 / 0xFF) and the background's runs stay runs. The bench car's
+orbit: median 13.3 KiB -> 8.4 KiB a frame (-37 %; tools/depth_block_bytes.py). Decoding is exact
+(integer arithmetic modulo 2**16).
 """
 
 from __future__ import annotations
@@ -73,7 +81,37 @@ DEPTH_BACKGROUND = 65535
 #: ``encoding`` of the depth codes: zlib of little-endian u16 (the page inflates it with
 #: DecompressionStream('deflate')); level 1: 1-2 ms for a 640 x 360 frame's samples
 DEPTH_ZLIB = 1
+#: ``encoding``: zlib of the row deltas as two byte planes (:func:`pack_codes`), what is sent
+DEPTH_ROW_DELTA = 2
+DEPTH_ENCODING = DEPTH_ROW_DELTA
 DEPTH_ZLIB_LEVEL = 1
+
+
+def pack_codes(codes: np.ndarray, encoding: int = DEPTH_ENCODING) -> bytes:
+    """(height, width) uint16 depth codes -> the block's compressed data in ``encoding``."""
+    codes = np.ascontiguousarray(codes, np.uint16)
+    if encoding == DEPTH_ZLIB:
+        return zlib.compress(codes.astype("<u2").tobytes(), DEPTH_ZLIB_LEVEL)
+    if encoding != DEPTH_ROW_DELTA:
+        raise ValueError(f"depth encoding must be {DEPTH_ZLIB} or {DEPTH_ROW_DELTA}, got {encoding}")
+    delta = codes.copy()
+    delta[:, 1:] -= codes[:, :-1]  # uint16: modulo 2**16
+    planes = delta.astype("<u2").view(np.uint8).reshape(-1, 2).T  # (low bytes, high bytes)
+    return zlib.compress(np.ascontiguousarray(planes).tobytes(), DEPTH_ZLIB_LEVEL)
+
+
+def unpack_codes(data: bytes, width: int, height: int, encoding: int) -> np.ndarray:
+    """The inverse of :func:`pack_codes`: (height, width) uint16; ValueError on a wrong size."""
+    if encoding not in (DEPTH_ZLIB, DEPTH_ROW_DELTA):
+        raise ValueError(f"depth block: encoding {encoding}, expected {DEPTH_ZLIB} or {DEPTH_ROW_DELTA}")
+    raw = zlib.decompress(data)
+    if len(raw) != 2 * width * height:
+        raise ValueError(f"depth block: {len(raw)} bytes of codes for {width} x {height} samples")
+    if encoding == DEPTH_ZLIB:
+        return np.frombuffer(raw, "<u2").reshape(height, width).astype(np.uint16)
+    planes = np.frombuffer(raw, np.uint8).reshape(2, height * width)
+    delta = (planes[0].astype(np.uint16) | (planes[1].astype(np.uint16) << 8)).reshape(height, width)
+    return np.cumsum(delta, axis=1, dtype=np.uint16)  # modulo 2**16, as the deltas were taken
 
 
 class FrameHeader(NamedTuple):
@@ -115,10 +153,10 @@ class DepthBlock:
         z = self.z_min_m + self.codes.astype(np.float64) / (DEPTH_BACKGROUND - 1) * (self.z_max_m - self.z_min_m)
         return np.where(self.codes == DEPTH_BACKGROUND, np.inf, z)
 
-    def pack(self) -> bytes:
-        data = zlib.compress(np.ascontiguousarray(self.codes, "<u2").tobytes(), DEPTH_ZLIB_LEVEL)
+    def pack(self, encoding: int = DEPTH_ENCODING) -> bytes:
+        data = pack_codes(self.codes, encoding)
         head = DEPTH_HEADER.pack(
-            DEPTH_MAGIC, DEPTH_HEADER.size, DEPTH_ZLIB, self.stride, self.width, self.height,
+            DEPTH_MAGIC, DEPTH_HEADER.size, encoding, self.stride, self.width, self.height,
             self.frame_width, self.frame_height, self.z_min_m, self.z_max_m,
             *np.asarray(self.view, np.float64).T.reshape(16), *np.asarray(self.projection, np.float64).T.reshape(16),
             len(data),
@@ -135,12 +173,9 @@ def unpack_depth(block: bytes) -> DepthBlock:
     view = np.asarray(fields[10:26], np.float64).reshape(4, 4).T
     projection = np.asarray(fields[26:42], np.float64).reshape(4, 4).T
     data_bytes = fields[42]
-    if magic != DEPTH_MAGIC or encoding != DEPTH_ZLIB:
-        raise ValueError(f"depth block: magic {magic!r} encoding {encoding}, expected {DEPTH_MAGIC!r} and {DEPTH_ZLIB}")
-    raw = zlib.decompress(block[head_bytes : head_bytes + data_bytes])
-    if len(raw) != 2 * width * height:
-        raise ValueError(f"depth block: {len(raw)} bytes of codes for {width} x {height} samples")
-    codes = np.frombuffer(raw, "<u2").reshape(height, width).astype(np.uint16)
+    if magic != DEPTH_MAGIC:
+        raise ValueError(f"depth block: magic {magic!r}, expected {DEPTH_MAGIC!r}")
+    codes = unpack_codes(block[head_bytes : head_bytes + data_bytes], width, height, encoding)
     return DepthBlock(width, height, stride, fw, fh, z_min, z_max, view, projection, codes)
 
 

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from server.paint.colorimetry import image_delta_E
-from server.stream.frames import DEPTH_BACKGROUND, DepthBlock, FrameHeader, encode_jpeg, pack_frame
+from server.stream.frames import (DEPTH_BACKGROUND, DEPTH_ENCODING, DEPTH_ZLIB, HEADER_BYTES, DepthBlock, FrameHeader,
+                                  encode_jpeg, pack_frame)
 from tests.webui.harness import wait_still
 
 pytestmark = pytest.mark.browser
@@ -71,33 +72,40 @@ def _drag(page, steps: int = 12, dx: float = 6.0) -> None:
 
 def test_depth_in_the_frame_header_is_decoded_by_the_page(module_page):
     rng = np.random.default_rng(7)
-    codes = rng.integers(0, 65535, size=(9, 16), dtype=np.uint16)
-    codes[:2, :3] = DEPTH_BACKGROUND
+    noise = rng.integers(0, 65535, size=(9, 16), dtype=np.uint16)
+    noise[:2, :3] = DEPTH_BACKGROUND
+    edges = np.full((9, 16), DEPTH_BACKGROUND, np.uint16)  # background, a one-sample-wide object,
+    edges[:, 7] = 1234  # the nearest and farthest codes beside the background: every wrap
+    edges[4, ::2], edges[5, 1::2] = 0, DEPTH_BACKGROUND - 1
     view = np.array([[0.8, 0.0, -0.6, 0.1], [0.0, 1.0, 0.0, -0.4], [0.6, 0.0, 0.8, -5.0], [0, 0, 0, 1.0]])
     projection = np.array([[1.78, 0, 0, 0], [0, 3.17, 0, 0], [0, 0, -1.16, -1.64], [0, 0, -1.0, 0]])
-    block = DepthBlock(16, 9, 4, 64, 36, 2.5, 6.25, view, projection, codes)
     jpeg = encode_jpeg(np.zeros((36, 64, 3), np.uint8), 70)
-    message = pack_frame(FrameHeader(0, 3, 2, 9, 64, 36, 1.0, 1.0, 0.0, 0), jpeg, block)
-    got = module_page.evaluate(
-        """async (b64) => {
-             const { parseFrame } = await import('/js/frame.js');
-             const { parseDepth, inflateDepth } = await import('/js/reproject.js');
-             const buf = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0)).buffer;
-             const { header, jpeg, depth } = parseFrame(buf);
-             const b = parseDepth(buf, depth);
-             const codes = await inflateDepth(b);
-             return { flags: header.flags, jpeg: jpeg.length, stride: b.stride, size: [b.width, b.height],
-                      frame: [b.frameWidth, b.frameHeight], z: [b.zMin, b.zMax], view: Array.from(b.view),
-                      projection: Array.from(b.projection), codes: Array.from(codes) };
-           }""",
-        base64.b64encode(message).decode(),
-    )
-    assert got["flags"] == 2 and got["jpeg"] == len(jpeg)
-    assert (got["stride"], got["size"], got["frame"]) == (4, [16, 9], [64, 36])
-    assert got["z"] == pytest.approx([2.5, 6.25])
-    np.testing.assert_allclose(np.reshape(got["view"], (4, 4)).T, view, atol=1e-6)  # column-major in the page
-    np.testing.assert_allclose(np.reshape(got["projection"], (4, 4)).T, projection, atol=1e-6)
-    np.testing.assert_array_equal(np.reshape(got["codes"], (9, 16)), codes)
+    # the server's encoding (row deltas, byte planes) and the plain one of before
+    for codes, encoding in ((noise, DEPTH_ENCODING), (edges, DEPTH_ENCODING), (noise, DEPTH_ZLIB)):
+        block = DepthBlock(16, 9, 4, 64, 36, 2.5, 6.25, view, projection, codes)
+        message = pack_frame(FrameHeader(0, 3, 2, 9, 64, 36, 1.0, 1.0, 0.0, 0), jpeg, block)
+        if encoding != DEPTH_ENCODING:
+            message = message[: HEADER_BYTES + len(jpeg)] + block.pack(encoding)
+        got = module_page.evaluate(
+            """async (b64) => {
+                 const { parseFrame } = await import('/js/frame.js');
+                 const { parseDepth, inflateDepth } = await import('/js/reproject.js');
+                 const buf = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0)).buffer;
+                 const { header, jpeg, depth } = parseFrame(buf);
+                 const b = parseDepth(buf, depth);
+                 const codes = await inflateDepth(b);
+                 return { flags: header.flags, jpeg: jpeg.length, stride: b.stride, size: [b.width, b.height],
+                          frame: [b.frameWidth, b.frameHeight], z: [b.zMin, b.zMax], view: Array.from(b.view),
+                          projection: Array.from(b.projection), codes: Array.from(codes), encoding: b.encoding };
+               }""",
+            base64.b64encode(message).decode(),
+        )
+        assert got["flags"] == 2 and got["jpeg"] == len(jpeg) and got["encoding"] == encoding
+        assert (got["stride"], got["size"], got["frame"]) == (4, [16, 9], [64, 36])
+        assert got["z"] == pytest.approx([2.5, 6.25])
+        np.testing.assert_allclose(np.reshape(got["view"], (4, 4)).T, view, atol=1e-6)  # column-major in the page
+        np.testing.assert_allclose(np.reshape(got["projection"], (4, 4)).T, projection, atol=1e-6)
+        np.testing.assert_array_equal(np.reshape(got["codes"], (9, 16)), codes)  # bit-exact
 
 
 def test_the_pages_view_matrix_is_the_servers(module_page):

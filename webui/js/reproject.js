@@ -2,7 +2,7 @@
 // the camera the page has now, at display rate, until the server's frame for that camera comes.
 //
 // The server sends, with each interactive frame of a stream opened with ?depth=1, the frame's
-// depth (a 16-bit code every `stride` pixels, zlib) and the camera it was drawn with (view and
+// depth (a 16-bit code every `stride` pixels, row deltas in two byte planes, zlib) and the camera it was drawn with (view and
 // projection; docs/api.md "depth block", server/stream/frames.py). Here the depth samples become
 // a grid mesh in world space, textured with the frame; each display frame draws it with the
 // page's present camera (WebGL2). Where the old frame saw nothing (a disocclusion, or the
@@ -14,7 +14,9 @@
 /** Depth block magic "CCD1" and the server's background code (server/stream/frames.py). */
 const DEPTH_MAGIC = [0x43, 0x43, 0x44, 0x31];
 export const DEPTH_BACKGROUND = 65535;
-const DEPTH_ZLIB = 1;
+/** Encodings of the codes: 1 zlib of little-endian u16; 2 (what the server sends) zlib of the
+ *  row deltas as two byte planes (server/stream/frames.py pack_codes). */
+const DEPTH_ZLIB = 1, DEPTH_ROW_DELTA = 2;
 export const FLAG_DEPTH = 2;
 /** A grid triangle whose depths differ by more than this share of the nearest is a silhouette
  *  over a farther surface, not a surface: dropped, the background shows there. Measured on the
@@ -28,7 +30,7 @@ export const DEPTH_JUMP = 0.25;
  *
  * @param {ArrayBuffer} buf  the frame message
  * @param {number} at  byte offset of the block (header_bytes + jpeg_bytes)
- * @returns {object} stride, width, height, frameWidth, frameHeight, zMin, zMax,
+ * @returns {object} encoding, stride, width, height, frameWidth, frameHeight, zMin, zMax,
  *   view and projection (Float32Array(16), column-major), data (the compressed codes)
  */
 export function parseDepth(buf, at) {
@@ -36,14 +38,15 @@ export function parseDepth(buf, at) {
   const u8 = new Uint8Array(buf, at);
   if (dv.byteLength < 156 || !DEPTH_MAGIC.every((b, i) => u8[i] === b)) throw new Error('depth block: bad magic');
   const head = dv.getUint16(4, true);
-  if (dv.getUint8(6) !== DEPTH_ZLIB) throw new Error(`depth block: encoding ${dv.getUint8(6)}`);
+  const encoding = dv.getUint8(6);
+  if (encoding !== DEPTH_ZLIB && encoding !== DEPTH_ROW_DELTA) throw new Error(`depth block: encoding ${encoding}`);
   const f32 = (o) => dv.getFloat32(o, true);
   const view = new Float32Array(16), projection = new Float32Array(16);
   for (let i = 0; i < 16; i++) { view[i] = f32(24 + 4 * i); projection[i] = f32(88 + 4 * i); }
   const dataBytes = dv.getUint32(152, true);
   if (head + dataBytes > dv.byteLength) throw new Error('depth block: truncated');
   return {
-    stride: dv.getUint8(7), width: dv.getUint16(8, true), height: dv.getUint16(10, true),
+    encoding, stride: dv.getUint8(7), width: dv.getUint16(8, true), height: dv.getUint16(10, true),
     frameWidth: dv.getUint16(12, true), frameHeight: dv.getUint16(14, true), zMin: f32(16), zMax: f32(20),
     view, projection, data: u8.subarray(head, head + dataBytes),
   };
@@ -55,7 +58,18 @@ export async function inflateDepth(block) {
   const raw = await new Response(stream).arrayBuffer();
   if (raw.byteLength !== 2 * block.width * block.height) throw new Error('depth block: wrong size');
   // little-endian on the wire; every browser's typed arrays are little-endian in practice
-  return new Uint16Array(raw);
+  if (block.encoding === DEPTH_ZLIB) return new Uint16Array(raw);
+  // row deltas: the low bytes of all samples, then the high bytes; each row summed from the left
+  // (a Uint16Array wraps modulo 2^16, as the server took the deltas: exact)
+  const n = block.width * block.height, bytes = new Uint8Array(raw), codes = new Uint16Array(n);
+  for (let row = 0; row < n; row += block.width) {
+    let code = 0;
+    for (let k = row; k < row + block.width; k++) {
+      code = (code + (bytes[k] | (bytes[n + k] << 8))) & 0xffff;
+      codes[k] = code;
+    }
+  }
+  return codes;
 }
 
 // --- camera matrices, column-major, the server's conventions (server/plan/camera.py) ----------
