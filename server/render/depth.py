@@ -18,8 +18,8 @@ from server.stream.frames import DEPTH_BACKGROUND, DepthBlock
 
 #: Depth samples every 4 frame pixels each way: the reprojected error at 6 deg of lag is within
 #: 0.13 ΔE00 mean (1.0 p95) of stride 1's on three views, for 14 KiB against 200 KiB
-#: (8.4 KiB since the block's row-delta encoding, server/stream/frames.py ``pack_codes``)
-#: (docs/speed-error.md section 6, ``python -m server bench page --reproject``).
+#: (docs/speed-error.md section 6, ``python -m server bench page --reproject``); 8.4 KiB since the
+#: block's row-delta encoding (server/stream/frames.py ``pack_codes``).
 DEPTH_STRIDE = 4
 #: Fewest samples per row: a frame the adaptive interactive scale made small (320 px wide on a
 #: loaded machine, server/stream/scale.py) keeps 160 columns (stride 2), not 80 (silhouettes in
