@@ -164,18 +164,13 @@ class StageRenderer:
                 self.renderer.draw_mesh(self._reflected_draw(draw, INTERACTIVE_REFLECTION_SCALE))
 
     def _reflected_draw(self, draw, scale: float = REFLECTION_SCALE):
-        """The draw of the car in the floor: coarse, no flakes or peel, linear, single pass, the
-        lights per vertex, and nothing baked per view orientation (the mirror's is another one
-        each frame): the environment sphere map's cube, the merged tier's single pass (their maps
-        are the main view's, rebaked when it turns).
-
-        Per-vertex lights (LIGHT_VERTEX, also in place of the light sphere map) rather than per
-        pixel: the still frame with the car in the floor 1.18x -> 1.14x of it without (1280 x 720,
-        4x MSAA, round-robin medians of 9, loaded 2-core EPYC, llvmpipe), for a mean ΔE00 of
-        0.005-0.16 on the floor pixels the reflection changes (default and low views, blue
-        metallic and white solid; the coarse level's vertices are a few reflection texels apart and
-        the floor's Fresnel scales what they miss). docs/stage.md "Cost"."""
-        features = replace(draw.features, flakes=False, peel=False, display_out=False, light_mode="vertex")
+        """The draw of the car in the floor: coarse, no flakes or peel, linear, single pass, and
+        nothing baked per view orientation (the mirror's is another one each frame): the light
+        sphere map's lights per vertex instead, the environment sphere map's cube, the merged
+        tier's single pass (their maps are the main view's, rebaked when it turns)."""
+        features = replace(draw.features, flakes=False, peel=False, display_out=False)
+        if features.light_mode == "spheremap":
+            features = replace(features, light_mode="vertex")
         if features.environment == "sphere":
             features = replace(features, environment="cube")
         passes = (SURFACE,)

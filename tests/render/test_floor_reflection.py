@@ -22,7 +22,7 @@ W = np.asarray(colorimetry.LUMINANCE_WEIGHTS)
 #: The default view's floor where the car is seen in it, 1280 x 720: mean ΔE00 of the frame with
 #: the car in the floor against without, the reflection at 0.35 and at 0.5 of the frame; and the
 #: fix's change at 0.5 (measured, 120,674 px).
-MEASURED_035, MEASURED_05, MEASURED_05_CHANGE = 4.47, 4.50, 0.00043
+MEASURED_035, MEASURED_05, MEASURED_05_CHANGE = 4.48, 4.50, 0.00043
 
 
 def test_oblique_near_plane_clips_below_the_floor():
