@@ -57,3 +57,41 @@ def test_the_render_process_serves_a_frame_without_matplotlib():
         assert proxy.pid is not None and not _maps_name(proxy.pid, "matplotlib")
     finally:
         proxy.release()
+
+
+#: What the server process must not import to serve (issue 16, item 6): colour-science and scipy
+#: (~60 MiB PSS a process, measured 85 -> 25 MiB of imports for ``import server.api.app``); the
+#: render process needs both (the display transform, environment blurs), the server only names
+#: environments and white balances.
+NOT_IN_THE_SERVER = ("colour", "scipy", "matplotlib", "trimesh")
+
+_SERVE_A_FRAME = """
+import json, sys, tempfile
+from pathlib import Path
+from fastapi.testclient import TestClient
+from server.api.app import create_app
+from server.settings import Settings
+tmp = Path(tempfile.mkdtemp())
+settings = Settings(data_dir=tmp, database_path=tmp / "db.sqlite", warm_up=False,
+                    allowed_hosts=["testserver"], max_sessions_per_client=8)
+state = {"paints": ["silver-metallic"], "mesh": "sphere", "environment": "night",
+         "viewport": {"width_px": 96, "height_px": 64, "device_pixel_ratio": 1.0}}
+with TestClient(create_app(settings)) as client:
+    assert client.get("/api/environments").status_code == 200
+    assert client.get("/api/config").status_code == 200
+    body = client.post("/api/sessions", json=state).json()
+    with client.websocket_connect(body["stream_url"], headers={"X-Session-Token": body["token"]}) as ws:
+        frame = b""
+        while not frame:  # text messages (status) come first
+            frame = ws.receive().get("bytes") or b""
+    client.delete(f"/api/sessions/{body['id']}", headers={"X-Session-Token": body["token"]})
+print("frame", len(frame))
+"""
+
+
+def test_the_server_process_serves_a_session_without_colour_science_or_scipy():
+    modules = _loaded_in_fresh_process(_SERVE_A_FRAME)
+    assert "server.api.app" in modules and "server.stream.scheduler" in modules, "the check would pass vacuously"
+    loaded = modules & set(NOT_IN_THE_SERVER)  # a package's submodule imports the package (colour.plotting:
+    # server/lazy.py's stand-in, no import)
+    assert not loaded, f"the server process imported {sorted(loaded)} to serve a frame"

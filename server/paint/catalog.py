@@ -10,10 +10,12 @@ from __future__ import annotations
 from functools import lru_cache
 from pathlib import Path
 from types import MappingProxyType
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 from .schema import PaintFile, load_paint
-from .truth import TruthBRDF, truth_from_spec
+
+if TYPE_CHECKING:  # the truth models import colour-science: only truth_for needs them (issue 16, memory)
+    from .truth import TruthBRDF
 
 #: The paint the app shows first (scene.SceneState's default).
 DEFAULT_PAINT_ID = "silver-metallic"
@@ -50,6 +52,8 @@ def truth_for(paint: PaintFile) -> TruthBRDF | None:
     ValueError
         ``source.truth`` is present but names an unknown model or a bad parameter.
     """
+    from .truth import truth_from_spec
+
     if paint.source.truth is None:
         return None
     return truth_from_spec(dict(paint.source.truth))

@@ -41,14 +41,21 @@ import threading
 from pathlib import Path
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 from . import hdr
-from .colorimetry import cct_to_linear_rgb
 
 #: Widest map kept in memory; larger .hdr files are box-downsampled by powers of two.
 MAX_WIDTH_PX = 2048
 BUILTIN_ENVIRONMENTS = ("showroom", "overcast", "low-sun", "night")
+
+
+def cct_to_linear_rgb(cct_K: float) -> np.ndarray:
+    """:func:`server.paint.colorimetry.cct_to_linear_rgb`, imported when a preset is first built:
+    colour-science and scipy cost a process ~60 MiB (issue 16, memory), and the server process
+    imports this module for the environments' names only (tests/test_lazy_imports.py)."""
+    from .colorimetry import cct_to_linear_rgb as convert
+
+    return convert(cct_K)
 
 
 # --- direction <-> map coordinates ---------------------------------------------------------------
@@ -201,6 +208,8 @@ def blur_equirect(img: np.ndarray, sigma_rad: float) -> np.ndarray:
     top = np.roll(work[:pad][::-1], ww // 2, axis=1)
     bottom = np.roll(work[-pad:][::-1], ww // 2, axis=1)
     tall = np.concatenate([top, work, bottom], axis=0)
+    from scipy.ndimage import gaussian_filter1d  # imported here: see cct_to_linear_rgb
+
     out = gaussian_filter1d(tall, sigma_px, axis=0, mode="nearest", truncate=4.0)[pad : pad + hw]
     # along parallels (periodic): the same angle is sigma / sin(theta) columns
     theta = (np.arange(hw) + 0.5) / hw * np.pi

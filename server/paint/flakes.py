@@ -67,7 +67,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .schema import Flakes, PaintFile
 
@@ -168,6 +167,8 @@ def _flake_ids(size: int, coverage: float, rng: np.random.Generator) -> np.ndarr
     lam = min(-np.log1p(-min(coverage, 0.999)) / (np.pi * radius**2), 1.0 / radius**2)
     count = max(1, int(round(lam * size * size)))  # fixed count: the size does not fluctuate
     centres = rng.uniform(0.0, size, size=(count, 2))
+    from scipy.spatial import cKDTree  # here: the server process imports this module (via bake) to key bakes only
+
     tree = cKDTree(centres, boxsize=size)
     yy, xx = np.mgrid[0:size, 0:size]
     texels = np.stack([xx.ravel() + 0.5, yy.ravel() + 0.5], axis=-1) % size

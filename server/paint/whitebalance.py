@@ -32,25 +32,37 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Literal, NamedTuple
 
-import colour
 import numpy as np
-
-from server.paint import colorimetry
 
 WhiteBalance = Literal["d65", "key", "lights"]
 #: The modes, for the page and the API (in the order the page lists them).
 WHITE_BALANCES: tuple[str, ...] = ("lights", "key", "d65")
 #: colour-science's name of the transform (see the module docstring for why).
 CAT = "CAT16"
-#: What the display is adapted to: D65, CIE 1931 2 deg (the display white, colorimetry.D65_2).
-DISPLAY_WHITE_XYZ = colour.xy_to_XYZ(colorimetry.D65_2)
 IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+
+
+# colour-science and colorimetry are imported by the functions that convert, not here: the server
+# process imports this module for WHITE_BALANCES only and never converts (issue 16, memory:
+# colour-science and scipy are ~60 MiB a process; tests/test_lazy_imports.py)
+
+
+@lru_cache(maxsize=1)
+def display_white_XYZ() -> np.ndarray:
+    """What the display is adapted to: D65, CIE 1931 2 deg (the display white, colorimetry.D65_2)."""
+    import colour
+
+    from server.paint import colorimetry
+
+    return np.asarray(colour.xy_to_XYZ(colorimetry.D65_2))
 
 
 def adapted_white_rgb(mode: str, lights: Sequence, environment_rgb: Sequence[float] | None = None) -> np.ndarray:
     """Linear RGB (Y = 1) of the white ``mode`` adapts (``lights``: ``scene.Light``-like objects
     with ``cct_K`` and ``irradiance``; ``environment_rgb``: the environment's mean radiance,
     linear RGB, or None); D65 white (1, 1, 1) for 'd65' or where nothing lights the scene."""
+    from server.paint import colorimetry
+
     if mode not in WHITE_BALANCES:
         raise ValueError(f"white_balance must be one of {', '.join(repr(m) for m in WHITE_BALANCES)}, got {mode!r}")
     lit = [light for light in lights if light.irradiance > 0.0]
@@ -94,12 +106,16 @@ def _environment_mean(name_or_path: str, mtime_ns: int) -> tuple[float, float, f
 def adaptation_matrix(mode: str, lights: Sequence, environment_rgb: Sequence[float] | None = None) -> np.ndarray:
     """(3, 3) matrix on linear sRGB that maps the adapted white of ``mode`` to the display's D65
     white (CAT16, complete adaptation, Y kept): ``M @ rgb``. The identity for 'd65'."""
+    import colour
+
+    from server.paint import colorimetry
+
     white = adapted_white_rgb(mode, lights, environment_rgb)
     if np.allclose(white, 1.0, atol=1e-9):
         return np.eye(3)
     to_xyz = colorimetry.SRGB.matrix_RGB_to_XYZ
     XYZ_w = to_xyz @ white
-    cat = colour.adaptation.matrix_chromatic_adaptation_VonKries(XYZ_w, DISPLAY_WHITE_XYZ, transform=CAT)
+    cat = colour.adaptation.matrix_chromatic_adaptation_VonKries(XYZ_w, display_white_XYZ(), transform=CAT)
     result: np.ndarray = colorimetry.SRGB.matrix_XYZ_to_RGB @ cat @ to_xyz
     return result
 
@@ -128,6 +144,10 @@ def _adaptation_cached(mode: str, lights: tuple[tuple[float, float], ...],
 
 def describe(mode: str, lights: Sequence, environment: str | None = None) -> str:
     """One line for people: what the picture is adapted to."""
+    import colour
+
+    from server.paint import colorimetry
+
     if mode == "d65":
         return "picture adapted to D65 (no white balance)"
     env = environment_mean(environment) if mode == "lights" and environment is not None else None
