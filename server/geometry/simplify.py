@@ -140,6 +140,10 @@ class LodChain:
 
     def level(self, index: int) -> LodLevel | None:
         """Level ``index``, built (with every finer one) if needed; None past the chain's end."""
+        with _CollapsePool():  # one child process for the levels built here (COLLAPSE_IN_CHILD)
+            return self._level(index)
+
+    def _level(self, index: int) -> LodLevel | None:
         while len(self._levels) <= index and not self._ended:
             if len(self._levels) > len(self._targets):
                 self._ended = True
@@ -165,7 +169,7 @@ class LodChain:
         return self._levels[index] if index < len(self._levels) else None
 
     def _cache_file(self) -> Path:
-        import fast_simplification
+        from importlib.metadata import version  # not an import of the extension: it runs in a child
 
         h = hashlib.sha1()
         for array in (self.mesh.positions, self.mesh.normals, self.mesh.indices, self.mesh.painted, self.mesh.base_colour):
@@ -173,7 +177,7 @@ class LodChain:
         # the code that simplifies and measures (this module and what it imports) is in the key,
         # so a change to it never reads an error measured by older code
         h.update(repr((sorted(self.mesh.parts.items()), AGGRESSIVENESS, MIN_MEAN_NORMAL, code_version(__name__),
-                       fast_simplification.__version__)).encode())
+                       version("fast_simplification"))).encode())
         return error_cache_dir() / f"{h.hexdigest()}.json"
 
     def _cached_errors(self) -> dict[str, float]:
@@ -195,11 +199,12 @@ class LodChain:
         """Every level (uploads, benchmarks, tests); ``progress(built, planned)`` after each level
         (levels cost about alike: each is simplified from the original and its error measured)."""
         planned = len(self._targets)
-        for index in range(1, planned + 1):
-            if self.level(index) is None:
-                break
-            if progress is not None:
-                progress(index, planned)
+        with _CollapsePool():  # one child process for every level
+            for index in range(1, planned + 1):
+                if self.level(index) is None:
+                    break
+                if progress is not None:
+                    progress(index, planned)
         return self.levels
 
     def error_m(self, level: int) -> float | None:
@@ -329,18 +334,13 @@ def simplify(mesh: Mesh, target_triangles: int) -> LodLevel:
 
 def _simplified(mesh: Mesh, target_triangles: int):
     """The simplified mesh and a function that measures its error (metres; the costly part)."""
-    import fast_simplification
-
     _check(mesh)
     n = mesh.triangle_count()
     if not 1 <= target_triangles <= n:
         raise ValueError(f"target_triangles: must be 1..{n}, got {target_triangles}")
     source, faces, face_group, names = _groups(mesh)
     points = np.asarray(mesh.positions, np.float64)[source]
-    new_points, new_faces, collapses = fast_simplification.simplify(
-        points, faces.astype(np.int32), target_count=int(target_triangles), agg=AGGRESSIVENESS,
-        return_collapses=True, preserve_border=True)
-    _, replay_faces, mapping = fast_simplification.replay_simplification(points.astype(np.float32), faces.astype(np.int32), collapses)
+    new_points, new_faces, replay_faces, mapping = _collapse(points, faces, int(target_triangles))
     if replay_faces.shape != new_faces.shape or not np.array_equal(replay_faces, new_faces):
         raise RuntimeError(f"{mesh.name}: the replayed collapses do not give the simplified mesh")
     new_faces = np.asarray(new_faces, np.int64)
@@ -389,6 +389,53 @@ def _simplified(mesh: Mesh, target_triangles: int):
                     repairs=(*mesh.repairs, f"quadric simplification {n} -> {len(new_faces)} triangles"))
     original = np.asarray(mesh.positions, np.float64)[source]
     return out, lambda: _hausdorff(original, faces, new_points, new_faces)
+
+
+def _collapse_here(points: np.ndarray, faces: np.ndarray, target_triangles: int):
+    """fast-simplification's collapses and their replay: (points, faces, replayed faces, mapping)."""
+    import fast_simplification
+
+    new_points, new_faces, collapses = fast_simplification.simplify(
+        points, faces.astype(np.int32), target_count=target_triangles, agg=AGGRESSIVENESS,
+        return_collapses=True, preserve_border=True)
+    _, replay_faces, mapping = fast_simplification.replay_simplification(points.astype(np.float32), faces.astype(np.int32), collapses)
+    return new_points, new_faces, replay_faces, mapping
+
+
+#: The collapses run in a child process (spawned, one per :meth:`LodChain.level` call, shut down
+#: after it): fast-simplification keeps its work arrays in C++ globals that are cleared but never
+#: freed, so in the render process the built-in car's chain left ~75 MiB resident for the life of
+#: the process (issue 16, memory: tools/memory_probe.py, glibc's mmapped bytes +42 MiB and heap in
+#: use +37 MiB over ``build_all``). The child costs a process start (~0.5 s), once per chain.
+#: False: in this process (what the child itself does).
+COLLAPSE_IN_CHILD = True
+_pool: list = []
+
+
+class _CollapsePool:
+    """Reentrant: the outermost ``with`` starts the child on first use and stops it at exit."""
+
+    depth = 0
+
+    def __enter__(self) -> None:
+        _CollapsePool.depth += 1
+
+    def __exit__(self, *exc) -> None:
+        _CollapsePool.depth -= 1
+        if _CollapsePool.depth == 0 and _pool:
+            _pool.pop().shutdown(wait=True)
+
+
+def _collapse(points: np.ndarray, faces: np.ndarray, target_triangles: int):
+    if not COLLAPSE_IN_CHILD:
+        return _collapse_here(points, faces, target_triangles)
+    with _CollapsePool():
+        if not _pool:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            _pool.append(ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")))
+        return _pool[0].submit(_collapse_here, points, faces, target_triangles).result()
 
 
 def _vertex_groups(faces: np.ndarray, face_group: np.ndarray, n_vertices: int) -> np.ndarray:

@@ -262,6 +262,17 @@ class Renderer:
     def mesh_surface(self, name: str) -> MeshSurface:
         """Ray caster of mesh ``name`` (the full mesh: the zoom stop is on the surface drawn)."""
         if name not in self._surfaces:
+            if self.default_meshes:
+                # the server process's zoom stop maps the same disk cache (server/view/framing.py):
+                # its pages are shared between the two processes, where a copy built here was
+                # ~15 MiB of the render process's own (issue 16, memory)
+                from server.view.framing import zoom_surface
+
+                try:
+                    self._surfaces[name] = zoom_surface(name)[0]
+                    return self._surfaces[name]
+                except (OSError, ValueError):
+                    pass
             mesh = self.mesh_file(name)
             self._surfaces[name] = MeshSurface(mesh.positions, mesh.indices)
         return self._surfaces[name]

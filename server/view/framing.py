@@ -303,7 +303,11 @@ def _mesh_surface(name_or_path: str, mtime_ns: int) -> tuple[MeshSurface, np.nda
     positions = np.asarray(mesh.positions, np.float64)
     out = MeshSurface(positions, mesh.indices), positions.min(axis=0), positions.max(axis=0)
     _store(file, _pack(*out))
-    return out
+    try:  # mapped from the file just written, as the other process maps it: pages shared, not copied
+        packed = np.load(file, mmap_mode="r")
+        return _unpack(packed)
+    except (OSError, ValueError):
+        return out
 
 
 def _store(file: Path, packed: np.ndarray) -> None:

@@ -50,7 +50,7 @@ def test_unpainted_triangles_come_first_in_every_range(renderer):
     tri = np.asarray(car.indices).reshape(-1, 3)
     assert mesh.glass_count == 3 * int(glass[tri].any(axis=1).sum()) > 0
     assert mesh.unpainted_count == 3 * int((~painted[tri].any(axis=1) & ~glass[tri].any(axis=1)).sum()) > 0
-    ranges = np.frombuffer(mesh.ibo.read(), np.uint32).reshape(-1, mesh.index_count)
+    ranges = np.frombuffer(mesh.ibo.read(), np.uint16 if mesh.index_size == 2 else np.uint32).reshape(-1, mesh.index_count)
     opaque = mesh.index_count - mesh.glass_count
     for order in ranges:
         head, body = order[: mesh.unpainted_count].reshape(-1, 3), order[mesh.unpainted_count:opaque].reshape(-1, 3)

@@ -90,7 +90,11 @@ class MeshGPU:
         else:
             indices = np.concatenate(groups).reshape(-1)
         # index range 0 is the file's order by group (what a plain vao.render draws), 1.. the sorted ones
-        self.ibo = ctx.buffer(np.ascontiguousarray(indices, dtype=np.uint32).tobytes())
+        # 16-bit indices where the vertices allow (every level of the built-in car: 54,610
+        # vertices at level 0): the sorted copies make the index buffer the largest GPU object
+        # of a mesh (18 MiB of the car's 37 MiB at 32 bits; llvmpipe keeps buffers in CPU memory)
+        self.index_size = 2 if len(mesh.positions) <= 65536 else 4
+        self.ibo = ctx.buffer(np.ascontiguousarray(indices, dtype=np.uint16 if self.index_size == 2 else np.uint32).tobytes())
         lo, hi = (np.asarray(b, np.float64) for b in mesh.bounds)
         self.centre = (lo + hi) / 2.0
         self.radius = float(np.linalg.norm(hi - lo) / 2.0)
@@ -103,7 +107,7 @@ class MeshGPU:
         vao = self._vaos.get(program.glo)
         if vao is None:
             vao = self.ctx.vertex_array(
-                program, [(self.vbo, VERTEX_FORMAT, *VERTEX_ATTRIBUTES)], self.ibo, index_element_size=4, skip_errors=True
+                program, [(self.vbo, VERTEX_FORMAT, *VERTEX_ATTRIBUTES)], self.ibo, index_element_size=self.index_size, skip_errors=True
             )
             vao.vertices = self.index_count  # one index range, not all the sorted copies
             self._vaos[program.glo] = vao
@@ -117,7 +121,7 @@ class MeshGPU:
             buffers = [(self.vbo, VERTEX_FORMAT, *VERTEX_ATTRIBUTES)]
             if self.transmission_vbo is not None:
                 buffers.append((self.transmission_vbo, "1f", "in_transmission"))
-            vao = self.ctx.vertex_array(program, buffers, self.ibo, index_element_size=4, skip_errors=True)
+            vao = self.ctx.vertex_array(program, buffers, self.ibo, index_element_size=self.index_size, skip_errors=True)
             vao.vertices = self.index_count
             self._vaos[key] = vao
         return vao
