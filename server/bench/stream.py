@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from server.bench.smaps import pss_breakdown_mb
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = REPO_ROOT / "docs" / "results" / "bench_stream.json"
 #: The orbit: 60 state messages per second (a browser's requestAnimationFrame), 90 deg/s.
@@ -160,7 +162,8 @@ class ServerProcess:
             kind = ("server" if pid == self.proc.pid else "other" if "resource_tracker" in cmd
                     else render if "libEGL" in maps else "upload")  # fmt: skip
             out.append({"pid": pid, "kind": kind, "pss_mb": pss, "rss_high_water_mb": hwm,
-                        "matplotlib_mapped": "/matplotlib/" in maps})  # fmt: skip
+                        "matplotlib_mapped": "/matplotlib/" in maps, "scipy_mapped": "/scipy/" in maps,
+                        "pss_by_mapping_mb": {k: round(v, 1) for k, v in pss_breakdown_mb(pid).items()}})  # fmt: skip
         return out
 
     def pss_by_process_mb(self) -> dict[str, float]:
@@ -325,6 +328,7 @@ async def _run_clients(server: ServerProcess, n: int, duration_s: float, state: 
     # frees its render targets and trims its heap after 1 s without a job: IDLE_TRIM_S)
     await asyncio.sleep(2.0)
     pss_end = server.pss_by_process_mb()
+    by_mapping = {p["kind"]: p["pss_by_mapping_mb"] for p in server.processes() if p["kind"] in ("server", "render")}
     per_client = [c.summary(duration_s) for c in clients]
     fps = [c["fps"] for c in per_client]
     return {
@@ -342,6 +346,8 @@ async def _run_clients(server: ServerProcess, n: int, duration_s: float, state: 
         # the figure: the server and its render process (no upload worker runs until an upload)
         "server_plus_render_pss_end_mb": pss_end.get("server", 0.0) + pss_end.get("render", 0.0),
         "pss_end_by_process_mb": pss_end,
+        # what holds it (server/bench/smaps.py): libraries, heap, anonymous memory, JIT code
+        "pss_end_by_mapping_mb": by_mapping,
         # share of the time the render process was busy: frames/s in all x median render time
         "gl_busy_fraction": sum(fps) * float(np.median([m for c in clients for m in c.render_ms] or [0.0])) / 1e3,
     }

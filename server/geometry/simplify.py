@@ -140,10 +140,6 @@ class LodChain:
 
     def level(self, index: int) -> LodLevel | None:
         """Level ``index``, built (with every finer one) if needed; None past the chain's end."""
-        with _CollapsePool():  # one child process for the levels built here (COLLAPSE_IN_CHILD)
-            return self._level(index)
-
-    def _level(self, index: int) -> LodLevel | None:
         while len(self._levels) <= index and not self._ended:
             if len(self._levels) > len(self._targets):
                 self._ended = True
@@ -199,12 +195,11 @@ class LodChain:
         """Every level (uploads, benchmarks, tests); ``progress(built, planned)`` after each level
         (levels cost about alike: each is simplified from the original and its error measured)."""
         planned = len(self._targets)
-        with _CollapsePool():  # one child process for every level
-            for index in range(1, planned + 1):
-                if self.level(index) is None:
-                    break
-                if progress is not None:
-                    progress(index, planned)
+        for index in range(1, planned + 1):
+            if self.level(index) is None:
+                break
+            if progress is not None:
+                progress(index, planned)
         return self.levels
 
     def error_m(self, level: int) -> float | None:
@@ -402,40 +397,33 @@ def _collapse_here(points: np.ndarray, faces: np.ndarray, target_triangles: int)
     return new_points, new_faces, replay_faces, mapping
 
 
-#: The collapses run in a child process (spawned, one per :meth:`LodChain.level` call, shut down
-#: after it): fast-simplification keeps its work arrays in C++ globals that are cleared but never
-#: freed, so in the render process the built-in car's chain left ~75 MiB resident for the life of
-#: the process (issue 16, memory: tools/memory_probe.py, glibc's mmapped bytes +42 MiB and heap in
-#: use +37 MiB over ``build_all``). The child costs a process start (~0.5 s), once per chain.
-#: False: in this process (what the child itself does).
+#: The collapses run in a child process (a fresh interpreter, one a level): fast-simplification
+#: keeps its work arrays in C++ globals that are cleared but never freed, so in the render process
+#: the built-in car's chain left ~75 MiB resident for the life of the process (issue 16, memory:
+#: tools/memory_probe.py, glibc's mmapped bytes +42 MiB and heap in use +37 MiB over
+#: ``build_all``). A plain subprocess, not multiprocessing: the render process is a daemonic
+#: multiprocessing child, which may not have children of its own. Each costs an interpreter start
+#: with numpy (~0.3 s). False: in this process.
 COLLAPSE_IN_CHILD = True
-_pool: list = []
-
-
-class _CollapsePool:
-    """Reentrant: the outermost ``with`` starts the child on first use and stops it at exit."""
-
-    depth = 0
-
-    def __enter__(self) -> None:
-        _CollapsePool.depth += 1
-
-    def __exit__(self, *exc) -> None:
-        _CollapsePool.depth -= 1
-        if _CollapsePool.depth == 0 and _pool:
-            _pool.pop().shutdown(wait=True)
+_CHILD = ("import pickle, sys\nfrom server.geometry.simplify import _collapse_here\n"
+          "args = pickle.load(sys.stdin.buffer)\nsys.stdout.buffer.write(pickle.dumps(_collapse_here(*args)))")
+_REPO = Path(__file__).resolve().parents[2]
 
 
 def _collapse(points: np.ndarray, faces: np.ndarray, target_triangles: int):
     if not COLLAPSE_IN_CHILD:
         return _collapse_here(points, faces, target_triangles)
-    with _CollapsePool():
-        if not _pool:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
+    import os
+    import pickle
+    import subprocess
+    import sys
 
-            _pool.append(ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")))
-        return _pool[0].submit(_collapse_here, points, faces, target_triangles).result()
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(_REPO), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    out = subprocess.run([sys.executable, "-c", _CHILD], input=pickle.dumps((points, faces, target_triangles)),
+                         capture_output=True, env=env, timeout=600)  # fmt: skip
+    if out.returncode != 0:
+        raise RuntimeError(f"the LOD collapse process failed: {out.stderr.decode(errors='replace')[-2000:]}")
+    return pickle.loads(out.stdout)  # noqa: S301  # our own child's answer
 
 
 def _vertex_groups(faces: np.ndarray, face_group: np.ndarray, n_vertices: int) -> np.ndarray:

@@ -33,7 +33,6 @@ def test_levels_collapsed_in_a_child_equal_the_in_process_ones(monkeypatch):
     for a, b in zip(child[1:], here[1:]):
         assert np.array_equal(a.mesh.positions, b.mesh.positions) and np.array_equal(a.mesh.indices, b.mesh.indices)
         assert a.error_m == b.error_m
-    assert not simplify._pool, "the child process was not stopped after the chain"
 
 
 def test_building_a_chain_never_loads_fast_simplification_in_the_caller():
@@ -43,3 +42,22 @@ def test_building_a_chain_never_loads_fast_simplification_in_the_caller():
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300, check=True)
     count, loaded = out.stdout.split()
     assert int(count) > 1 and loaded == "False"
+
+
+def _chain_levels(queue) -> None:  # runs in a daemonic child, as the render process does
+    from server.geometry.simplify import lod_chain
+
+    queue.put(len(lod_chain(builtin_mesh("sphere")).build_all()))
+
+
+def test_a_daemonic_render_process_builds_a_chain():
+    import multiprocessing as mp
+
+    context = mp.get_context("spawn")
+    queue = context.Queue()
+    process = context.Process(target=_chain_levels, args=(queue,), daemon=True)
+    process.start()
+    try:
+        assert queue.get(timeout=300) > 1
+    finally:
+        process.join(30)
