@@ -44,7 +44,10 @@ def serve(settings, log_level: str = "info") -> None:
 
     import uvicorn
 
+    from server import malloc
     from server.api.app import create_app
+
+    malloc.tune()  # before the threads (server/malloc.py)
 
     # the render and upload processes read the data folder from the environment
     os.environ.update(settings.child_environment())

@@ -104,6 +104,9 @@ def _worker_main(
     conn: Connection, renderer_spec: str, config: RenderConfig, environment: dict[str, str] | None = None, background: bool = False
 ) -> None:  # runs in the child process
     os.environ.update(environment or {})  # the data folder's caches, as the server's settings place them
+    from server import malloc
+
+    malloc.tune()  # before llvmpipe's threads (server/malloc.py)
     import server.paint.bake
 
     # this process keeps its paints on the GPU (the renderer's paint cache); a CPU copy of a bake
