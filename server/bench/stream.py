@@ -41,6 +41,8 @@ INPUT_HZ = 60.0
 ORBIT_DEG_PER_S = 90.0
 #: How long a client waits for the still frame after its last input before reporting none.
 STILL_TIMEOUT_S = 60.0
+#: Seconds after the server settled (or an N's last frame) before memory is read.
+IDLE_SETTLE_S = 2.0
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
@@ -94,6 +96,28 @@ class ServerProcess:
                 pass
             time.sleep(0.2)
         raise RuntimeError("server was not ready (/healthz)")
+
+    def wait_settled(self, timeout_s: float = 600.0) -> float:
+        """Wait until the work after ``ready`` is done (the warm-up's remaining steps, the
+        catalog's swatches and their bakes, ``/healthz``); the seconds that took. The memory
+        figures after each N are then the steady state, not a swatch caught half rendered
+        (measured once: render process 849 MiB PSS 2 s after the N = 8 orbit, 609 of it
+        anonymous, while the swatches rendered)."""
+        import httpx
+
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout_s:
+            try:
+                body = httpx.get(f"{self.http}/healthz", timeout=2.0).json()
+                warm, catalog = body.get("warmup", {}), body.get("catalog", {})
+                if (warm.get("done", 0) >= warm.get("total", 0) and catalog.get("total", 0) > 0
+                        and catalog.get("done", 0) >= catalog["total"] and not body.get("baking")):
+                    break
+            except (httpx.HTTPError, ValueError):
+                pass
+            time.sleep(0.5)
+        time.sleep(IDLE_SETTLE_S)  # the render process trims its heap after 1 s without a job
+        return time.monotonic() - t0
 
     def pids(self) -> list[int]:
         """The server and its descendants (the render process), from /proc/<pid>/task/*/children."""
@@ -397,6 +421,10 @@ def run(args: argparse.Namespace) -> int:
               + ", ".join(f"{k} {v:.0f} MiB" for k, v in startup["rss_high_water_mb"].items())
               + "; PSS " + ", ".join(f"{k} {v:.0f}" for k, v in startup["pss_mb"].items())
               + "; matplotlib mapped in " + (", ".join(p["kind"] for p in startup["processes"] if p["matplotlib_mapped"]) or "none"))  # fmt: skip
+        startup["settled_s"] = server.wait_settled()
+        startup["settled_pss_mb"] = server.pss_by_process_mb()
+        print(f"settled (the steps after ready, the catalog's swatches) {startup['settled_s']:.1f} s later; PSS "
+              + ", ".join(f"{k} {v:.0f}" for k, v in startup["settled_pss_mb"].items()))
         for n in counts:
             result = asyncio.run(_run_clients(server, n, args.duration, state))
             results.append(result)
