@@ -1,9 +1,12 @@
 """glibc malloc settings of the long-lived processes (issue 16, memory).
 
-Measured (``python -m server bench stream --clients 1,8``, /proc/PID/smaps by mapping,
-server/bench/smaps.py): the server process's anonymous memory grew 35 -> 87 MiB over an N = 8
-orbit, freed memory kept by glibc. Two causes, two settings, applied with ``mallopt`` at the start
-of the process, before its threads:
+Seen (``python -m server bench stream --clients 1,8``, /proc/PID/smaps by mapping,
+server/bench/smaps.py): the server process's anonymous memory grew 35 -> 61-87 MiB over an N = 8
+orbit. Part of that was colour-science imported by the paint baker (since moved to a child,
+server/stream/baker.py); what these settings save on their own was not separated (one bench run
+each way on the loaded 2-core machine; after both changes the server held 39 MiB anonymous after
+N = 8). Two known ways glibc keeps freed memory, two settings, applied with ``mallopt`` at the
+start of the process, before its threads:
 
 * ``M_ARENA_MAX`` 2: every thread that allocates under contention gets an arena of its own (up to
   8 a core), each keeping what was freed in it; the encoder threads, the GL thread and uvicorn's
