@@ -77,34 +77,10 @@ def _is_baked(paint: PaintFile) -> bool:
     return is_baked(paint)
 
 
-#: The bake runs in a child interpreter: the colour-table builders import colour-science and
-#: scipy (~60 MiB a process, issue 16, memory), which the server process otherwise never needs;
-#: done here, the first bake (the catalog's swatches, an uploaded paint) left them in the server
-#: for its life (measured: server process 58 -> 117 MiB PSS over a bench run). The child costs an
-#: interpreter start with those imports (~1-2 s on the loaded 2-core machine) on top of the bake's
-#: 2-7.5 s; the disk cache carries the result to the render process as before.
-BAKE_IN_CHILD = True
-_CHILD = ("import pickle, sys\nfrom server.paint.bake import bake_paint\n"
-          "bake_paint(pickle.load(sys.stdin.buffer), remember=False)")
+def _bake(paint: PaintFile) -> None:  # runs in the bake process (BakeProcess)
+    from server.paint.bake import bake_paint
 
-
-def _bake(paint: PaintFile) -> None:
-    if not BAKE_IN_CHILD:
-        from server.paint.bake import bake_paint
-
-        bake_paint(paint, remember=False)
-        return
-    import pickle
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    repo = str(Path(__file__).resolve().parents[2])
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([repo, *filter(None, [os.environ.get("PYTHONPATH")])])}
-    out = subprocess.run([sys.executable, "-c", _CHILD], input=pickle.dumps(paint), capture_output=True, env=env,
-                         timeout=600)  # fmt: skip
-    if out.returncode != 0:
-        raise RuntimeError(f"bake of {paint.id!r} failed: {out.stderr.decode(errors='replace')[-2000:]}")
+    bake_paint(paint, remember=False)
 
 
 class BakeProcess:
