@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from server.bench.smaps import pss_breakdown_mb
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = REPO_ROOT / "docs" / "results" / "bench_stream.json"
 #: The orbit: 60 state messages per second (a browser's requestAnimationFrame), 90 deg/s.
@@ -39,6 +41,8 @@ INPUT_HZ = 60.0
 ORBIT_DEG_PER_S = 90.0
 #: How long a client waits for the still frame after its last input before reporting none.
 STILL_TIMEOUT_S = 60.0
+#: Seconds after the server settled (or an N's last frame) before memory is read.
+IDLE_SETTLE_S = 2.0
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
@@ -92,6 +96,28 @@ class ServerProcess:
                 pass
             time.sleep(0.2)
         raise RuntimeError("server was not ready (/healthz)")
+
+    def wait_settled(self, timeout_s: float = 600.0) -> float:
+        """Wait until the work after ``ready`` is done (the warm-up's remaining steps, the
+        catalog's swatches and their bakes, ``/healthz``); the seconds that took. The memory
+        figures after each N are then the steady state, not a swatch caught half rendered
+        (measured once: render process 849 MiB PSS 2 s after the N = 8 orbit, 609 of it
+        anonymous, while the swatches rendered)."""
+        import httpx
+
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout_s:
+            try:
+                body = httpx.get(f"{self.http}/healthz", timeout=2.0).json()
+                warm, catalog = body.get("warmup", {}), body.get("catalog", {})
+                if (warm.get("done", 0) >= warm.get("total", 0) and catalog.get("total", 0) > 0
+                        and catalog.get("done", 0) >= catalog["total"] and not body.get("baking")):
+                    break
+            except (httpx.HTTPError, ValueError):
+                pass
+            time.sleep(0.5)
+        time.sleep(IDLE_SETTLE_S)  # the render process trims its heap after 1 s without a job
+        return time.monotonic() - t0
 
     def pids(self) -> list[int]:
         """The server and its descendants (the render process), from /proc/<pid>/task/*/children."""
@@ -160,7 +186,8 @@ class ServerProcess:
             kind = ("server" if pid == self.proc.pid else "other" if "resource_tracker" in cmd
                     else render if "libEGL" in maps else "upload")  # fmt: skip
             out.append({"pid": pid, "kind": kind, "pss_mb": pss, "rss_high_water_mb": hwm,
-                        "matplotlib_mapped": "/matplotlib/" in maps})  # fmt: skip
+                        "matplotlib_mapped": "/matplotlib/" in maps, "scipy_mapped": "/scipy/" in maps,
+                        "pss_by_mapping_mb": {k: round(v, 1) for k, v in pss_breakdown_mb(pid).items()}})  # fmt: skip
         return out
 
     def pss_by_process_mb(self) -> dict[str, float]:
@@ -325,6 +352,7 @@ async def _run_clients(server: ServerProcess, n: int, duration_s: float, state: 
     # frees its render targets and trims its heap after 1 s without a job: IDLE_TRIM_S)
     await asyncio.sleep(2.0)
     pss_end = server.pss_by_process_mb()
+    by_mapping = {p["kind"]: p["pss_by_mapping_mb"] for p in server.processes() if p["kind"] in ("server", "render")}
     per_client = [c.summary(duration_s) for c in clients]
     fps = [c["fps"] for c in per_client]
     return {
@@ -342,6 +370,8 @@ async def _run_clients(server: ServerProcess, n: int, duration_s: float, state: 
         # the issue's figure: the server and its render process (no upload worker runs until an upload)
         "server_plus_render_pss_end_mb": pss_end.get("server", 0.0) + pss_end.get("render", 0.0),
         "pss_end_by_process_mb": pss_end,
+        # what holds it (server/bench/smaps.py): libraries, heap, anonymous memory, JIT code
+        "pss_end_by_mapping_mb": by_mapping,
         # share of the time the render process was busy: frames/s in all x median render time
         "gl_busy_fraction": sum(fps) * float(np.median([m for c in clients for m in c.render_ms] or [0.0])) / 1e3,
     }
@@ -391,6 +421,10 @@ def run(args: argparse.Namespace) -> int:
               + ", ".join(f"{k} {v:.0f} MiB" for k, v in startup["rss_high_water_mb"].items())
               + "; PSS " + ", ".join(f"{k} {v:.0f}" for k, v in startup["pss_mb"].items())
               + "; matplotlib mapped in " + (", ".join(p["kind"] for p in startup["processes"] if p["matplotlib_mapped"]) or "none"))  # fmt: skip
+        startup["settled_s"] = server.wait_settled()
+        startup["settled_pss_mb"] = server.pss_by_process_mb()
+        print(f"settled (the steps after ready, the catalog's swatches) {startup['settled_s']:.1f} s later; PSS "
+              + ", ".join(f"{k} {v:.0f}" for k, v in startup["settled_pss_mb"].items()))
         for n in counts:
             result = asyncio.run(_run_clients(server, n, args.duration, state))
             results.append(result)

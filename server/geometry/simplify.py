@@ -165,7 +165,7 @@ class LodChain:
         return self._levels[index] if index < len(self._levels) else None
 
     def _cache_file(self) -> Path:
-        import fast_simplification
+        from importlib.metadata import version  # not an import of the extension: it runs in a child
 
         h = hashlib.sha1()
         for array in (self.mesh.positions, self.mesh.normals, self.mesh.indices, self.mesh.painted, self.mesh.base_colour):
@@ -173,7 +173,7 @@ class LodChain:
         # the code that simplifies and measures (this module and what it imports) is in the key,
         # so a change to it never reads an error measured by older code
         h.update(repr((sorted(self.mesh.parts.items()), AGGRESSIVENESS, MIN_MEAN_NORMAL, code_version(__name__),
-                       fast_simplification.__version__)).encode())
+                       version("fast_simplification"))).encode())
         return error_cache_dir() / f"{h.hexdigest()}.json"
 
     def _cached_errors(self) -> dict[str, float]:
@@ -329,18 +329,13 @@ def simplify(mesh: Mesh, target_triangles: int) -> LodLevel:
 
 def _simplified(mesh: Mesh, target_triangles: int):
     """The simplified mesh and a function that measures its error (metres; the costly part)."""
-    import fast_simplification
-
     _check(mesh)
     n = mesh.triangle_count()
     if not 1 <= target_triangles <= n:
         raise ValueError(f"target_triangles: must be 1..{n}, got {target_triangles}")
     source, faces, face_group, names = _groups(mesh)
     points = np.asarray(mesh.positions, np.float64)[source]
-    new_points, new_faces, collapses = fast_simplification.simplify(
-        points, faces.astype(np.int32), target_count=int(target_triangles), agg=AGGRESSIVENESS,
-        return_collapses=True, preserve_border=True)
-    _, replay_faces, mapping = fast_simplification.replay_simplification(points.astype(np.float32), faces.astype(np.int32), collapses)
+    new_points, new_faces, replay_faces, mapping = _collapse(points, faces, int(target_triangles))
     if replay_faces.shape != new_faces.shape or not np.array_equal(replay_faces, new_faces):
         raise RuntimeError(f"{mesh.name}: the replayed collapses do not give the simplified mesh")
     new_faces = np.asarray(new_faces, np.int64)
@@ -389,6 +384,46 @@ def _simplified(mesh: Mesh, target_triangles: int):
                     repairs=(*mesh.repairs, f"quadric simplification {n} -> {len(new_faces)} triangles"))
     original = np.asarray(mesh.positions, np.float64)[source]
     return out, lambda: _hausdorff(original, faces, new_points, new_faces)
+
+
+def _collapse_here(points: np.ndarray, faces: np.ndarray, target_triangles: int):
+    """fast-simplification's collapses and their replay: (points, faces, replayed faces, mapping)."""
+    import fast_simplification
+
+    new_points, new_faces, collapses = fast_simplification.simplify(
+        points, faces.astype(np.int32), target_count=target_triangles, agg=AGGRESSIVENESS,
+        return_collapses=True, preserve_border=True)
+    _, replay_faces, mapping = fast_simplification.replay_simplification(points.astype(np.float32), faces.astype(np.int32), collapses)
+    return new_points, new_faces, replay_faces, mapping
+
+
+#: The collapses run in a child process (a fresh interpreter, one a level): fast-simplification
+#: keeps its work arrays in C++ globals that are cleared but never freed, so in the render process
+#: the built-in car's chain left ~75 MiB resident for the life of the process (issue 16, memory:
+#: tools/memory_probe.py, glibc's mmapped bytes +42 MiB and heap in use +37 MiB over
+#: ``build_all``). A plain subprocess, not multiprocessing: the render process is a daemonic
+#: multiprocessing child, which may not have children of its own. Each costs an interpreter start
+#: with numpy (~0.3 s). False: in this process.
+COLLAPSE_IN_CHILD = True
+_CHILD = ("import pickle, sys\nfrom server.geometry.simplify import _collapse_here\n"
+          "args = pickle.load(sys.stdin.buffer)\nsys.stdout.buffer.write(pickle.dumps(_collapse_here(*args)))")
+_REPO = Path(__file__).resolve().parents[2]
+
+
+def _collapse(points: np.ndarray, faces: np.ndarray, target_triangles: int):
+    if not COLLAPSE_IN_CHILD:
+        return _collapse_here(points, faces, target_triangles)
+    import os
+    import pickle
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(_REPO), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    out = subprocess.run([sys.executable, "-c", _CHILD], input=pickle.dumps((points, faces, target_triangles)),
+                         capture_output=True, env=env, timeout=600)  # fmt: skip
+    if out.returncode != 0:
+        raise RuntimeError(f"the LOD collapse process failed: {out.stderr.decode(errors='replace')[-2000:]}")
+    return pickle.loads(out.stdout)  # noqa: S301  # our own child's answer
 
 
 def _vertex_groups(faces: np.ndarray, face_group: np.ndarray, n_vertices: int) -> np.ndarray:

@@ -77,7 +77,7 @@ def _is_baked(paint: PaintFile) -> bool:
     return is_baked(paint)
 
 
-def _bake(paint: PaintFile) -> None:
+def _bake(paint: PaintFile) -> None:  # runs in the bake process (BakeProcess)
     from server.paint.bake import bake_paint
 
     bake_paint(paint, remember=False)
