@@ -38,6 +38,22 @@ def machine(ctx=None) -> dict:
     return info
 
 
+#: A 1-minute load average under this when a page bench starts (under the 2 cores, and it decays
+#: over minutes from what ran before): no other job was running.
+QUIET_LOAD = 2.0
+
+
+def machine_state(info: dict) -> str:
+    """What shared the machine in a browser bench, from :func:`machine`'s load at its start: quiet
+    (nothing but the bench's own server, Chromium and driver, which load the 2 cores to 3-4 while a
+    drag runs) or loaded by other jobs; markdown, for the results' header."""
+    load = info.get("load_average_1min")
+    if load is not None and load < QUIET_LOAD:
+        return ("**Quiet machine**: no other job ran; the load per row is the bench's own (server, Chromium and "
+                "the bench share the 2 cores).")
+    return "**Loaded machine**: other jobs shared its 2 cores (load average per row)."
+
+
 def machine_line(info: dict) -> str:
     """'2-core AMD EPYC, llvmpipe (...), load 4.2': the words printed beside every figure."""
     load = f", load average {info['load_average_1min']}" if "load_average_1min" in info else ""

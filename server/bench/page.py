@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from server.bench.stream import ServerProcess, machine
+from server.bench import common
 from server.bench.common import fmt
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -270,28 +271,13 @@ def run_config(browser, width: int, height: int, dpr: float, args) -> dict:
 
 
 
-#: A 1-minute load average under this at the start of the first run (under the 2 cores, and it decays
-#: over minutes from what ran before): no other job was running.
-QUIET_LOAD = 2.0
-
-
-def machine_state(report: dict) -> str:
-    """What shared the machine: a quiet start (nothing but the bench's own server, Chromium and
-    driver, which load its 2 cores to 3-4 while a drag runs) or other jobs."""
-    runs = report.get("runs") or []
-    if runs and runs[0]["load_average_start"] < QUIET_LOAD:
-        return ("**Quiet machine**: no other job ran; the load per row is the bench's own (server, Chromium and "
-                "the bench share the 2 cores).")
-    return "**Loaded machine**: other jobs shared its 2 cores (load average per row)."
-
-
 def markdown(report: dict) -> str:
     host = report["machine"]
     lines = [
         "# `python -m server bench page`: the review page in headless Chromium",
         "",
         f"Machine: {host['cpu']}, {host['cores']} cores, GL {host['gl_renderer']}; Chromium headless "
-        f"(--disable-gpu). {machine_state(report)} "
+        f"(--disable-gpu). {common.machine_state(host)} "
         f"Command: `{report['command']}`. Drags of {report['drag_s']:.0f} s, pointer events at {report['hz']:.0f} Hz.",
         "",
         "| window | dpr | ready s | 1st frame cold / warm s | drag | fps | gap p50 / p95 / max ms | input→frame p50 / p95 ms "
@@ -352,7 +338,7 @@ def run(args: argparse.Namespace) -> int:
         "hz": args.hz,
         "runs": runs,
     }
-    report["note"] = machine_state(report).replace("**", "")
+    report["note"] = common.machine_state(host).replace("**", "")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=1) + "\n")
     md = args.out.with_suffix(".md")

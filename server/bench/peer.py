@@ -314,8 +314,8 @@ def markdown(report: dict) -> str:
         "# `python -m server bench peer`: our page against trame's VtkRemoteView",
         "",
         f"Machine: {host['cpu']}, {host['cores']} cores, GL {host['gl_renderer']}; headless Chromium (--disable-gpu), "
-        f"window {report['window'][0]}×{report['window'][1]}, devicePixelRatio 1. **Shared, loaded machine** (load average "
-        f"per row). Command: `{report['command']}`. Drags of {report['drag_s']:g} s, pointer events asked at "
+        f"window {report['window'][0]}×{report['window'][1]}, devicePixelRatio 1. {common.machine_state(host)} "
+        f"Command: `{report['command']}`. Drags of {report['drag_s']:g} s, pointer events asked at "
         f"{report['hz']:g} Hz; {report.get('warm_drags', 1)} warm-up drag(s), then {report['drags']} measured, one page after the other in one run.",
         "",
         "| page | delivered fps (median, all drags) | per drag | gap p50 / p95 / max ms (first measured) "
@@ -395,7 +395,7 @@ def run(args: argparse.Namespace) -> int:
         "hz": args.hz,
         "drags": args.drags,
         "warm_drags": args.warm_drags,
-        "note": "taken on a shared, loaded 2-core machine (llvmpipe for both renderers); see each page's load average",
+        "note": common.machine_state(host).replace("**", "") + " llvmpipe for both renderers.",
         "pages": pages,
         "fps_ratio": ratio,
         "fps_ratio_all_drags": ratio_mean,

@@ -32,6 +32,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from server.bench import common
 from server.bench.common import fmt
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -260,15 +261,13 @@ def _pct(values, q: float) -> float | None:
     return float(np.percentile(values, q)) if len(values) else None
 
 
-
-
 def markdown(report: dict) -> str:
     host = report["machine"]
     lines = [
         "# Reprojection: latency the user feels and the error it costs (`python -m server bench page --reproject`)",
         "",
         f"Machine: {host['cpu']}, {host['cores']} cores, GL {host['gl_renderer']}; Chromium headless (--disable-gpu: "
-        "WebGL on SwiftShader). **Loaded machine**: other jobs shared its 2 cores (load average per row). "
+        f"WebGL on SwiftShader). {common.machine_state(host)} "
         f"Command: `{report['command']}`.",
         "",
         "## Latency (window 1280×720, dpr 1, drag of "
@@ -323,7 +322,7 @@ def run(args, bench) -> int:
     report = {
         "bench": "page --reproject", "machine": host, "command": "python -m server bench page " + " ".join(sys.argv[3:]),
         "drag_s": args.drag_s, "hz": args.hz, "link_delay_ms": args.link_delay_ms,
-        "note": "taken on a shared, loaded 2-core AMD EPYC (llvmpipe for the server, SwiftShader WebGL in Chromium)",
+        "note": common.machine_state(host).replace("**", "") + " llvmpipe for the server, SwiftShader WebGL in Chromium.",
         "latency": latency, "error": error,
     }  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)

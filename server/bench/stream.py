@@ -378,7 +378,10 @@ async def _run_clients(server: ServerProcess, n: int, duration_s: float, state: 
 
 
 def machine() -> dict:
-    info = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(), "python": platform.python_version()}
+    """CPU, cores, Python, GL_RENDERER and the 1-minute load average now (at a bench's start:
+    ``common.machine_state`` reads it)."""
+    info = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(), "python": platform.python_version(),
+            "load_average_1min": round(os.getloadavg()[0], 2)}
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
