@@ -177,6 +177,9 @@ STILL = "still frame: 4x MSAA, ambient, unpainted parts apart, stage, glass, car
 STAGE_OFF = "stage off (flat background, no floor, no reflection)"
 NO_REFLECTION = "car in the floor off (stage on)"
 INTERACTIVE = "interactive tier, stage, glass"
+#: The interactive frame with the flakes at their mean (no sparkle, no flake texture): what the
+#: sparkle costs a drag (docs/page-speed.md sec. 9), the lever the issue-16 note names.
+NO_SPARKLE_INTERACTIVE = "interactive tier, flakes at their mean (no sparkle)"
 ABLATION: tuple[tuple[str, int, dict, dict], ...] = (
     (STILL, 4, {}, {}),
     ("2x MSAA", 2, {}, {}),
@@ -190,6 +193,7 @@ ABLATION: tuple[tuple[str, int, dict, dict], ...] = (
     (INTERACTIVE, 0, {}, {}),
     ("interactive tier, stage off", 0, {"stage": "off"}, {}),
     (BEFORE_INTERACTIVE, 0, {"stage": "off"}, {"opaque_glass": True}),
+    (NO_SPARKLE_INTERACTIVE, 0, {}, {"flakes": False}),
 )
 #: The ratios printed after the rows: (label, numerator row, denominator row). The second is
 #: issue 17's budget for the still frame (the stage with everything it brings against none: 1.3x).
@@ -198,6 +202,7 @@ ABLATION_RATIOS = (
     ("stage and glass, interactive: after / before", INTERACTIVE, BEFORE_INTERACTIVE),
     ("stage with the car in the floor, still: stage on / stage off", STILL, STAGE_OFF),
     ("car in the floor, still: on / off (stage on)", STILL, NO_REFLECTION),
+    ("sparkle, interactive: flakes drawn / at their mean", INTERACTIVE, NO_SPARKLE_INTERACTIVE),
 )
 
 
@@ -209,6 +214,9 @@ def run_ablation(renderer, repeats, budget_s, log, size=(1280, 720)) -> list[dic
 
     import numpy as np
 
+    from dataclasses import replace
+
+    from server.render.renderer import configured
     from server.scene import SceneState, Stage
 
     base = SceneState(paints=[BENCH_PAINT], mesh="car", viewport={"width_px": size[0], "height_px": size[1]})
@@ -221,11 +229,13 @@ def run_ablation(renderer, repeats, budget_s, log, size=(1280, 720)) -> list[dic
         renderer.surface.split_unpainted = not switches.get("whole", False)
         renderer.surface.glass_apart = not switches.get("opaque_glass", False)
         renderer.stage.car_reflection = switches.get("reflection", product_reflection)
+        flakes_off = (lambda f: replace(f, flakes=False)) if switches.get("flakes", True) is False else None
         try:
-            if samples == 0:
-                renderer.render(state, "interactive")
-            else:
-                renderer.render_at(state, size, samples)
+            with configured(renderer, feature_filter=flakes_off):
+                if samples == 0:
+                    renderer.render(state, "interactive")
+                else:
+                    renderer.render_at(state, size, samples)
         finally:
             renderer.surface.split_unpainted = True
             renderer.surface.glass_apart = True
