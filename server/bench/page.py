@@ -37,6 +37,7 @@ import numpy as np
 
 from server.bench.stream import ServerProcess, machine
 from server.bench import common
+from server.bench.cpu import CpuAccount
 from server.bench.common import fmt
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -115,14 +116,16 @@ def _now(page) -> float:
     return float(page.evaluate("() => performance.now()"))
 
 
-def _drag(page, box: dict, seconds: float, hz: float, index: int) -> dict:
-    """One drag across the canvas's middle, then the wait for the still frame."""
+def _drag(page, box: dict, seconds: float, hz: float, index: int, account: CpuAccount | None = None) -> dict:
+    """One drag across the canvas's middle, then the wait for the still frame; with ``account``,
+    the CPU each process group spent during the drag (server/bench/cpu.py)."""
     _records(page)  # forget what came before
     cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
     amplitude = 0.3 * box["width"]
     page.mouse.move(cx, cy)
     page.mouse.down()
     t_down = _now(page)
+    cpu0 = account.snapshot() if account else None
     n = max(1, int(seconds * hz))
     start = time.perf_counter()
     for i in range(1, n + 1):
@@ -133,6 +136,7 @@ def _drag(page, box: dict, seconds: float, hz: float, index: int) -> dict:
         # a sweep back and forth: the camera keeps orbiting, every event a new state
         phase = (i / n) * 2 * np.pi * seconds / 2.5
         page.mouse.move(cx + amplitude * np.sin(phase), cy + 0.1 * amplitude * np.sin(2 * phase))
+    cpu1 = account.snapshot() if account else None
     page.mouse.up()
     still = _wait(page, STILL_CURRENT)
     rec = _records(page)
@@ -168,6 +172,7 @@ def _drag(page, box: dict, seconds: float, hz: float, index: int) -> dict:
         "render_ms_p50": _pct([f["render_ms"] for f in during], 50),
         "kib_per_frame": float(np.mean([f["bytes"] for f in during])) / 1024 if during else None,
         "mouse_up_to_still_ms": (after[0]["t"] - t_up) if (still and after) else None,
+        "cpu": CpuAccount.between(cpu0, cpu1, len(during)) if cpu0 and cpu1 else None,
     }
 
 
@@ -243,7 +248,8 @@ def run_config(browser, width: int, height: int, dpr: float, args) -> dict:
         health = httpx.get(server.http + "/healthz", timeout=5.0).json()
         context, page, first_cold, still_cold = _open(browser, server.http + "/" + (f"?{args.query}" if args.query else ""), width, height, dpr)
         box = page.evaluate(INSTRUMENT)
-        drags = [_drag(page, box, args.drag_s, args.hz, k) for k in range(1, DRAGS + 1)]
+        account = CpuAccount(server.proc.pid)
+        drags = [_drag(page, box, args.drag_s, args.hz, k, account) for k in range(1, DRAGS + 1)]
         switches = [_switch(page, _pick_other_paint, "paint"), _switch(page, _other_environment, "environment"),
                     _switch(page, _light_preset, "light preset")]  # fmt: skip
         context.close()
@@ -299,6 +305,20 @@ def markdown(report: dict) -> str:
         lines.append(f"| {r['window'][0]}×{r['window'][1]} | {r['device_pixel_ratio']:g} | {fmt(r['first_over_fifth_fps'], '.2f')} | "
                      f"{fmt(s['paint']['to_still_ms'])} | {fmt(s['environment']['to_still_ms'])} | "
                      f"{fmt(s['light preset']['to_still_ms'])} |")  # fmt: skip
+    lines += ["", "Where a drag's CPU goes (server/bench/cpu.py): CPU ms per frame shown, by process group, and the "
+              "frame rate the machine's cores allow for the product's share (server, its render and bake processes, "
+              "the browser; the bench's driver and other jobs left out): cores × 1000 / that sum.", "",
+              "| window | dpr | drag | fps | server | render etc. | browser | driver | other jobs, cores | ceiling fps |",
+              "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for r in report["runs"]:
+        for d in r["drags"]:
+            c = d.get("cpu")
+            if not c:
+                continue
+            ms = c["cpu_ms_per_frame"]
+            lines.append(f"| {r['window'][0]}×{r['window'][1]} | {r['device_pixel_ratio']:g} | {d['drag']} | {fmt(d['fps'], '.1f')} | "
+                         f"{fmt(ms['server'])} | {fmt(ms['server children'])} | {fmt(ms['browser'])} | {fmt(ms['driver'])} | "
+                         f"{fmt(c['cores_busy']['other'], '.2f')} | {fmt(c['ceiling_fps'], '.1f')} |")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
@@ -326,6 +346,11 @@ def run(args: argparse.Namespace) -> int:
                     print(f"  drag {d['drag']}: {fmt(d['fps'], '.1f')} fps, gap p50/p95/max {fmt(d['frame_gap_p50_ms'])}/"
                           f"{fmt(d['frame_gap_p95_ms'])}/{fmt(d['frame_gap_max_ms'])} ms, input->frame p50/p95 "
                           f"{fmt(d['latency_p50_ms'])}/{fmt(d['latency_p95_ms'])} ms, up->still {fmt(d['mouse_up_to_still_ms'])} ms")  # fmt: skip
+                    if d.get("cpu"):
+                        ms = d["cpu"]["cpu_ms_per_frame"]
+                        print(f"    cpu ms/frame: server {ms['server']:.0f}, render etc. {ms['server children']:.0f}, "
+                              f"browser {ms['browser']:.0f}, driver {ms['driver']:.0f}; other jobs "
+                              f"{d['cpu']['cores_busy']['other']:.2f} cores; ceiling {fmt(d['cpu']['ceiling_fps'], '.1f')} fps")  # fmt: skip
                 for s in r["switches"]:
                     print(f"  {s['switch']} -> still {fmt(s['to_still_ms'])} ms ({s['pending_frames']} pending frames)")
         finally:

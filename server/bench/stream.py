@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from server.bench.cpu import descendants, process_cpu_s
 from server.bench.smaps import pss_breakdown_mb
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -43,7 +44,6 @@ ORBIT_DEG_PER_S = 90.0
 STILL_TIMEOUT_S = 60.0
 #: Seconds after the server settled (or an N's last frame) before memory is read.
 IDLE_SETTLE_S = 2.0
-CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
 def add_parser(subparsers) -> None:
@@ -120,28 +120,12 @@ class ServerProcess:
         return time.monotonic() - t0
 
     def pids(self) -> list[int]:
-        """The server and its descendants (the render process), from /proc/<pid>/task/*/children."""
-        out, todo = [], [self.proc.pid]
-        while todo:
-            pid = todo.pop()
-            out.append(pid)
-            for task in Path(f"/proc/{pid}/task").glob("*"):
-                try:
-                    todo.extend(int(c) for c in (task / "children").read_text().split())
-                except OSError:
-                    pass
-        return out
+        """The server and its descendants (the render process)."""
+        return descendants(self.proc.pid)
 
     def cpu_s(self) -> float:
         """User + system CPU seconds of the server and its render process (all threads)."""
-        total = 0.0
-        for pid in self.pids():
-            try:
-                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            total += (int(fields[11]) + int(fields[12])) / CLK_TCK
-        return total
+        return sum(process_cpu_s(pid) for pid in self.pids())
 
     def pss_mb(self) -> float:
         """Proportional set size in MiB over the server and its render process: shared pages

@@ -16,6 +16,11 @@ export function badgeFor({ tier, pending, current }) {
   return current ? { text: 'Still', kind: 'still' } : { text: 'Updating…', kind: 'updating' };
 }
 
+/** `target[key] = value` unless it holds that already (no style or layout work for a non-change). */
+function setIfChanged(target, key, value) {
+  if (target[key] !== value) target[key] = value;
+}
+
 /** fps counts the frames shown in the last second. */
 const FPS_WINDOW_MS = 1000;
 /** A toast stays 6 s: long enough to read a field name and a reason. */
@@ -42,9 +47,11 @@ export class Hud {
 
   badge() {
     const { text, kind } = badgeFor(this.shown);
-    this.quality.textContent = text;
-    this.quality.className = `badge quality ${kind}`;
-    document.body.dataset.badge = kind;
+    // written only when it changes: a text node replaced on every frame is a layout and a paint
+    // of the page each frame, which a software-rasterised browser pays in CPU the frames need
+    if (this.quality.textContent !== text) this.quality.textContent = text;
+    setIfChanged(this.quality, 'className', `badge quality ${kind}`);
+    setIfChanged(document.body.dataset, 'badge', kind);
   }
 
   frame(header, bytes, latency, current = false) {
@@ -55,9 +62,10 @@ export class Hud {
     const tier = header.tier ?? 'interactive';
     this.shown = { tier, pending: Boolean(header.pending), current };
     this.badge();
-    document.body.dataset.quality = tier;
-    document.body.dataset.pending = String(Boolean(header.pending));
-    document.body.dataset.frameSeq = String(header.client_seq ?? '');
+    const data = document.body.dataset;
+    setIfChanged(data, 'quality', tier);
+    setIfChanged(data, 'pending', String(Boolean(header.pending)));
+    data.frameSeq = String(header.client_seq ?? '');
     if (this.stats.hidden) return;
     const lat = this.latencies.length ? [...this.latencies].sort((a, b) => a - b)[Math.floor(this.latencies.length / 2)] : null;
     this.stats.textContent = [
