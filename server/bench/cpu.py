@@ -3,7 +3,9 @@
 On a machine without a GPU every frame the page shows costs CPU twice: the render process draws
 it (llvmpipe) and encodes it, the browser decodes and composites it (Chromium's software path,
 SwiftShader for WebGL). A page's frame rate on such a machine is bounded by the cores over the sum
-of those costs, whatever either side does alone: ``ceiling_fps = cores * 1000 / sum(ms per frame)``.
+of those costs, whatever either side does alone: ``ceiling_fps = cores * 1000 / sum(ms per frame)``;
+a remote user's browser runs on their own machine, so the server's share alone bounds what they
+get (``server_ceiling_fps``).
 :class:`CpuAccount` measures the terms during a drag, so the bench can say which side a frame's
 rate is spent on and how far the machine is from a target (``python -m server bench page``).
 
@@ -102,7 +104,8 @@ class CpuAccount:
         ours = sum(d[g] for g in GROUPS if g != "other")
         d["other"] = max(d["other"] - ours, 0.0)  # the machine's busy time less the bench's processes
         n = max(frames, 1)
-        product_ms = 1000.0 * (d["server"] + d["server children"] + d["browser"]) / n
+        server_ms = 1000.0 * (d["server"] + d["server children"]) / n
+        product_ms = server_ms + 1000.0 * d["browser"] / n
         return {
             "seconds": wall,
             "frames": frames,
@@ -110,5 +113,7 @@ class CpuAccount:
             "cores_busy": {g: d[g] / wall for g in GROUPS},
             "product_cpu_ms_per_frame": product_ms,
             "ceiling_fps": cores * 1000.0 / product_ms if product_ms > 0 else None,
+            # the browser on the user's own machine (a remote user's case): the server's cores to itself
+            "server_ceiling_fps": cores * 1000.0 / server_ms if server_ms > 0 else None,
             "cores": cores,
         }

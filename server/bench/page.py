@@ -307,9 +307,10 @@ def markdown(report: dict) -> str:
                      f"{fmt(s['light preset']['to_still_ms'])} |")  # fmt: skip
     lines += ["", "Where a drag's CPU goes (server/bench/cpu.py): CPU ms per frame shown, by process group, and the "
               "frame rate the machine's cores allow for the product's share (server, its render and bake processes, "
-              "the browser; the bench's driver and other jobs left out): cores × 1000 / that sum.", "",
-              "| window | dpr | drag | fps | server | render etc. | browser | driver | other jobs, cores | ceiling fps |",
-              "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+              "the browser; the bench's driver and other jobs left out): cores × 1000 / that sum; 'browser elsewhere': "
+              "the same for the server's share alone (a remote user's browser runs on their own machine).", "",
+              "| window | dpr | drag | fps | server | render etc. | browser | driver | other jobs, cores | ceiling fps | browser elsewhere |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in report["runs"]:
         for d in r["drags"]:
             c = d.get("cpu")
@@ -318,7 +319,8 @@ def markdown(report: dict) -> str:
             ms = c["cpu_ms_per_frame"]
             lines.append(f"| {r['window'][0]}×{r['window'][1]} | {r['device_pixel_ratio']:g} | {d['drag']} | {fmt(d['fps'], '.1f')} | "
                          f"{fmt(ms['server'])} | {fmt(ms['server children'])} | {fmt(ms['browser'])} | {fmt(ms['driver'])} | "
-                         f"{fmt(c['cores_busy']['other'], '.2f')} | {fmt(c['ceiling_fps'], '.1f')} |")  # fmt: skip
+                         f"{fmt(c['cores_busy']['other'], '.2f')} | {fmt(c['ceiling_fps'], '.1f')} | "
+                         f"{fmt(c['server_ceiling_fps'], '.1f')} |")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
@@ -350,7 +352,8 @@ def run(args: argparse.Namespace) -> int:
                         ms = d["cpu"]["cpu_ms_per_frame"]
                         print(f"    cpu ms/frame: server {ms['server']:.0f}, render etc. {ms['server children']:.0f}, "
                               f"browser {ms['browser']:.0f}, driver {ms['driver']:.0f}; other jobs "
-                              f"{d['cpu']['cores_busy']['other']:.2f} cores; ceiling {fmt(d['cpu']['ceiling_fps'], '.1f')} fps")  # fmt: skip
+                              f"{d['cpu']['cores_busy']['other']:.2f} cores; ceiling {fmt(d['cpu']['ceiling_fps'], '.1f')} fps, "
+                              f"{fmt(d['cpu']['server_ceiling_fps'], '.1f')} with the browser elsewhere")  # fmt: skip
                 for s in r["switches"]:
                     print(f"  {s['switch']} -> still {fmt(s['to_still_ms'])} ms ({s['pending_frames']} pending frames)")
         finally:

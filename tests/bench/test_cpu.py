@@ -59,6 +59,7 @@ def test_the_ceiling_is_the_cores_over_the_products_cpu_per_frame():
     r = CpuAccount.between(a, b, frames=40, cores=2)
     assert r["product_cpu_ms_per_frame"] == pytest.approx(50.0)  # (0.2 + 1.0 + 0.8) s / 40
     assert r["ceiling_fps"] == pytest.approx(40.0)  # 2 cores x 1000 / 50 ms
+    assert r["server_ceiling_fps"] == pytest.approx(2000.0 / 30.0)  # the browser elsewhere: (0.2 + 1.0) s / 40
     assert r["cpu_ms_per_frame"]["driver"] == pytest.approx(10.0)  # counted, left out of the ceiling
     assert r["cores_busy"]["other"] == pytest.approx((3.0 - 2.4) / 2.0)  # the machine's busy less the bench's
 
