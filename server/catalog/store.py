@@ -17,7 +17,9 @@ unless the page asks for whole paints.
 from __future__ import annotations
 
 import hashlib
+import threading
 import time
+from collections import OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +29,8 @@ from server.paint.schema import PaintFile, dump_paint, parse_paint
 
 #: The summary columns a listing reads, in this order (PaintSummary's fields after ``builtin``).
 _SUMMARY = "id, name, kind, maker, code, description, source_kind, updated_at, etag"
+#: User paints :meth:`Catalog.paint` keeps parsed: a 4-paint comparison in each of 16 sessions
+PARSED_PAINTS = 64
 
 
 class CatalogError(Exception):
@@ -105,9 +109,15 @@ class Catalog:
         except StorageError as exc:
             raise CatalogError(500, "database", str(exc)) from None
         self.builtins: dict[str, PaintFile] = dict(builtins or {})
+        self._builtin_etags = {p.id: paint_etag(p) for p in self.builtins.values()}
         self._builtin_rows = [
-            (*_summary_values(p), None, paint_etag(p), _search_text(p)) for p in sorted(self.builtins.values(), key=lambda p: p.id)
+            (*_summary_values(p), None, self._builtin_etags[p.id], _search_text(p))
+            for p in sorted(self.builtins.values(), key=lambda p: p.id)
         ]
+        #: user paints parsed, id -> (ETag, PaintFile), most recent last: the renderer asks for a
+        #: frame's paints on every frame (:meth:`paint`), a parse only when the stored ETag moved
+        self._parsed: OrderedDict[str, tuple[str, PaintFile]] = OrderedDict()
+        self._parsed_lock = threading.Lock()
         self.db.on_connect(self._builtin_table)
         #: id -> ETag of the paints written through this catalog (this node): what
         #: :class:`server.catalog.watch.PaintChanges` need not report (the route acted on them)
@@ -133,19 +143,40 @@ class Catalog:
     def get(self, paint_id: str) -> PaintRecord:
         """The paint ``paint_id``; :class:`CatalogError` 404 when there is none."""
         if paint_id in self.builtins:
-            paint = self.builtins[paint_id]
-            return PaintRecord(paint, builtin=True, etag=paint_etag(paint))
+            return PaintRecord(self.builtins[paint_id], builtin=True, etag=self._builtin_etags[paint_id])
         row = self.db.execute("SELECT json, updated_at, etag, owner FROM paints WHERE id = ?", (paint_id,)).fetchone()
         if row is None:
             raise CatalogError(404, "id", f"no paint '{paint_id}'")
         return PaintRecord(parse_paint(row[0], source=f"catalog:{paint_id}"), False, row[1], row[2], row[3])
 
     def paint(self, paint_id: str) -> PaintFile:
-        """The paint file alone (the renderer's lookup); KeyError when unknown."""
+        """The paint file alone (the renderer's lookup, once a frame per paint); KeyError when unknown.
+
+        A user paint is parsed again only when its stored ETag changed (an update here or on
+        another node): the lookup is then one indexed read of the ETag. Before, every frame
+        serialised the paint to hash its ETag (built-ins) or parsed its JSON (user paints): a third
+        of the serving process's CPU during a drag (py-spy, ``bench page``)."""
+        builtin = self.builtins.get(paint_id)
+        if builtin is not None:
+            return builtin
+        row = self.db.execute("SELECT etag FROM paints WHERE id = ?", (paint_id,)).fetchone()
+        if row is None:
+            raise KeyError(paint_id)
+        with self._parsed_lock:
+            cached = self._parsed.get(paint_id)
+            if cached is not None and cached[0] == row[0]:
+                self._parsed.move_to_end(paint_id)
+                return cached[1]
         try:
-            return self.get(paint_id).paint
+            record = self.get(paint_id)
         except CatalogError:
             raise KeyError(paint_id) from None
+        with self._parsed_lock:
+            self._parsed[paint_id] = (record.etag, record.paint)
+            self._parsed.move_to_end(paint_id)
+            while len(self._parsed) > PARSED_PAINTS:
+                self._parsed.popitem(last=False)
+        return record.paint
 
     def exists(self, paint_id: str) -> bool:
         if paint_id in self.builtins:

@@ -9,6 +9,7 @@ import threading
 import pytest
 
 from server.catalog import Catalog, CatalogError
+from server.catalog.store import paint_etag
 from tests.api.conftest import BLUE, BUILTINS, GREY, RED, solid_paint
 
 
@@ -64,6 +65,27 @@ def test_update_and_delete(catalog):
     with pytest.raises(CatalogError) as err:
         catalog.get("test-grey")
     assert err.value.status == 404
+
+
+def test_the_renderers_lookup_parses_a_paint_once_per_version(database_url):
+    """Catalog.paint runs once a frame per paint: the same version is the same parsed object; an
+    update here or through another node's catalog (the same database) is seen at the next lookup."""
+    here, there = Catalog(database_url, BUILTINS), Catalog(database_url, BUILTINS)
+    try:
+        here.create(GREY)
+        first = here.paint("test-grey")
+        assert here.paint("test-grey") is first and first == GREY
+        there.update("test-grey", GREY.model_copy(update={"name": "Renamed on another node"}))
+        assert here.paint("test-grey").name == "Renamed on another node"
+        there.delete("test-grey")
+        with pytest.raises(KeyError):
+            here.paint("test-grey")
+        # built-ins: the file itself, and the ETag of its canonical JSON as before
+        assert here.paint("test-red") is BUILTINS["test-red"]
+        assert here.get("test-red").etag == paint_etag(BUILTINS["test-red"])
+    finally:
+        here.close()
+        there.close()
 
 
 def test_filter_search_and_paging(catalog):
