@@ -34,6 +34,7 @@ import json
 import logging
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
@@ -45,6 +46,22 @@ from server.stream.frames import HEADER_BYTES
 from server.stream.sessions import Session, SessionLimitError, StateError
 
 log = logging.getLogger(__name__)
+
+#: Threads the sessions' zoom stops run on (each session's latest camera only, ``_stop_loop``).
+#: Kept, not one started per camera message: ``Thread.start`` waits for the new thread to run,
+#: which held the event loop for 15 % of the serving process's samples during a drag (py-spy,
+#: ``bench page`` on the loaded 2-core machine) with frames and input queued behind it.
+ZOOM_STOP_THREADS = 2
+_zoom_stop_pool: ThreadPoolExecutor | None = None
+_zoom_stop_pool_lock = threading.Lock()
+
+
+def _zoom_stop_executor() -> ThreadPoolExecutor:
+    global _zoom_stop_pool
+    with _zoom_stop_pool_lock:
+        if _zoom_stop_pool is None:
+            _zoom_stop_pool = ThreadPoolExecutor(ZOOM_STOP_THREADS, thread_name_prefix="zoom-stop")
+        return _zoom_stop_pool
 
 router = APIRouter(tags=["stream"])
 #: At most one rate-limit error message per this many seconds, so a flood is not answered by a flood.
@@ -243,7 +260,7 @@ class _Handler:
             if self.stop_running:
                 return
             self.stop_running = True
-        threading.Thread(target=self._stop_loop, name="zoom-stop", daemon=True).start()
+        _zoom_stop_executor().submit(self._stop_loop)
 
     def _stop_loop(self) -> None:
         from server.view.framing import zoom_stop

@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import io
 import json
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -442,3 +443,37 @@ class StreamUrlWith(str):
         obj = super().__new__(cls, url)
         obj.headers = headers
         return obj
+
+
+def test_camera_messages_start_no_thread_each(live, monkeypatch):
+    """Each camera message runs its zoom-stop check on a kept thread: a thread started per message
+    (as before) held the event loop in Thread.start, frames and input queued behind it."""
+    from server.api import stream as stream_module
+
+    started = []
+    original = threading.Thread.start
+
+    def counting_start(thread):
+        if thread.name.startswith("zoom-stop"):
+            started.append(thread.name)
+        return original(thread)
+
+    monkeypatch.setattr(threading.Thread, "start", counting_start)
+    _, url = create_session(live, mesh="car")
+
+    async def go():
+        async with connect(url, compression=None) as ws:
+            await next_frame(ws)
+            for seq in range(1, 13):
+                camera = {"azimuth_deg": float(seq), "elevation_deg": 12.0, "distance_m": 7.0, "target_m": [0.0, 0.6, 0.0],
+                          "fov_deg": 35.0}  # fmt: skip
+                await ws.send(json.dumps({"type": "state", "state": {"camera": camera}, "seq": seq}))
+                await asyncio.sleep(0.25)  # each check done before the next message comes (a thread each, before)
+            while True:
+                header, _, _ = await next_frame(ws, timeout_s=60)
+                await ws.send(json.dumps({"type": "ack", "frame_id": header.frame_id}))
+                if header.client_seq == 12:
+                    return
+
+    run(go())
+    assert len(started) <= stream_module.ZOOM_STOP_THREADS, started
