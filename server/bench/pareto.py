@@ -98,6 +98,10 @@ def configurations(quick: bool = False) -> list[tuple[str, dict]]:
     out += [(f"jpeg {q}", {**DEFAULT, "jpeg": q}) for q in (50, 70, 85, 92)]
     out += [(f"interactive jpeg {q}", {**INTERACTIVE, "jpeg": q}) for q in (50, 92)]
     out += [("interactive full car", {**INTERACTIVE, "coarse": False})]
+    # the lights at the vertices while dragging (docs/page-speed.md sec. 10: faster, and on the full
+    # car closer in colour, but the fill and rim lights' glints go: tools/sparkle_contrast.py)
+    out += [("interactive light vertex", {**INTERACTIVE, "light_mode": "vertex"}),
+            ("interactive light vertex full car", {**INTERACTIVE, "light_mode": "vertex", "coarse": False})]
     # the still frame's chroma subsampling (stream/scheduler.py: 4:4:4) against 4:2:0, and no JPEG at all
     out += [("jpeg 95 4:2:0", {**DEFAULT, "subsampling": "420"}), ("no JPEG", {**DEFAULT, "jpeg": None})]
     return out
