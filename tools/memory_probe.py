@@ -27,6 +27,8 @@ def gl_census() -> dict[str, dict]:
     """GL objects alive (by moderngl class): count and storage in MiB (mip chains counted 4/3)."""
     import moderngl
 
+    from server.render.passes.resources import ENV_CUBE_FORMAT, ENV_CUBE_TEXEL_BYTES
+
     out: dict[str, dict] = {}
     for obj in gc.get_objects():
         kind = type(obj).__name__
@@ -44,8 +46,8 @@ def gl_census() -> dict[str, dict]:
                 if getattr(obj, "depth", False):
                     per, comps = 4, 1
                 nbytes = w * h * depth * comps * per * max(1, getattr(obj, "samples", 0) or 1)
-                if isinstance(obj, moderngl.TextureCube):
-                    nbytes *= 6
+                if isinstance(obj, moderngl.TextureCube):  # the environment's, in its storage format
+                    nbytes = w * h * 6 * ENV_CUBE_TEXEL_BYTES[ENV_CUBE_FORMAT]
                 if getattr(obj, "filter", (0,))[0] in (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.NEAREST_MIPMAP_NEAREST,
                                                        moderngl.LINEAR_MIPMAP_NEAREST, moderngl.NEAREST_MIPMAP_LINEAR):
                     nbytes = nbytes * 4 // 3
@@ -62,10 +64,15 @@ def gl_census() -> dict[str, dict]:
 
 
 def numpy_census(top: int = 12) -> dict:
-    """NumPy arrays reachable from gc-tracked Python objects (owners' data counted once)."""
+    """NumPy arrays reachable from gc-tracked Python objects (owners' data counted once), and
+    from the containers they hold that gc does not track (a dict of only floats and arrays is
+    untracked: arrays are not gc objects; an environment's blur cache is one)."""
     seen: dict[int, tuple[int, str]] = {}
     for obj in gc.get_objects():
-        for ref in gc.get_referents(obj):
+        refs = gc.get_referents(obj)
+        refs += [r for c in refs if isinstance(c, (dict, list, tuple)) and not gc.is_tracked(c)
+                 for r in gc.get_referents(c)]  # fmt: skip
+        for ref in refs:
             if isinstance(ref, np.ndarray):
                 base = ref
                 while isinstance(base.base, np.ndarray):

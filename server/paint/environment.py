@@ -274,25 +274,32 @@ class Environment:
             self._irradiance_table = None
 
     # ---- lookups
-    def blurred(self, blur_rad: float) -> np.ndarray:
-        """The equirect map blurred by a lobe of ``blur_rad`` (cached per value, up to 8)."""
+    def blurred(self, blur_rad: float, keep: bool = True) -> np.ndarray:
+        """The equirect map blurred by a lobe of ``blur_rad`` (cached per value, up to 8;
+        ``keep`` False: a blur not cached yet is computed and not cached, the same values)."""
         key = round(float(np.nan_to_num(blur_rad, nan=0.0, posinf=np.pi)), 9)
         if key <= 0.0:
             return self.equirect
         with self._lock:  # the GL thread and request threads share environments
-            if key not in self._blurred_cache:
+            img = self._blurred_cache.get(key)
+            if img is not None:
+                return img
+            img = blur_equirect(self.equirect, key).astype(np.float32)
+            if keep:
                 if len(self._blurred_cache) >= 8:
                     self._blurred_cache.pop(next(iter(self._blurred_cache)))
-                self._blurred_cache[key] = blur_equirect(self.equirect, key).astype(np.float32)
-            return self._blurred_cache[key]
+                self._blurred_cache[key] = img
+            return img
 
-    def radiance(self, directions: np.ndarray, blur_rad: float = 0.0) -> np.ndarray:
+    def radiance(self, directions: np.ndarray, blur_rad: float = 0.0, keep: bool = True) -> np.ndarray:
         """Radiance arriving from ``directions`` (..., 3), scene-linear float64 (..., 3).
 
         Bilinear lookup of the map convolved with exactly ``blur_rad`` (Gaussian lobe std dev,
-        radians; 0 = the map itself): the reference evaluator's environment term.
+        radians; 0 = the map itself): the reference evaluator's environment term. ``keep``
+        False does not cache a blur computed for the call (:meth:`blurred`): what a renderer
+        asks when it uploads the result once (a full-size blur is 6 MiB, issue 16, memory).
         """
-        img = self.blurred(blur_rad)  # float32 texels, float64 weights: a float64 result
+        img = self.blurred(blur_rad, keep)  # float32 texels, float64 weights: a float64 result
         return _bilinear_equirect(img, equirect_uv(directions)).astype(np.float64)
 
     def cube_map(self, size: int = 256, blur_rad: float = 0.0, supersample: int | None = None) -> np.ndarray:

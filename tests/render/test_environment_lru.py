@@ -31,6 +31,21 @@ def test_environments_are_evicted_least_recently_used_and_rebuilt_identically(gl
         renderer.release()
 
 
+def test_cubes_do_not_keep_the_blurs_they_were_built_from(gl_context_session, gl_ctx):
+    """A cube's blur is read once, for its upload (issue 16, memory: a paint's DOI blur is a
+    full-size 6 MiB map, and the catalog's swatches built ~13 of them in the showroom)."""
+    renderer = Renderer(gl_context_session)
+    try:
+        source = renderer._env_source("night")
+        before = set(source._blurred_cache)  # other tests' reference evaluations may have cached some
+        renderer.render(STATE.model_copy(update={"environment": "night", "paints": ["blue-metallic"]}), "still")
+        built = {key for key in renderer.environment("night")._cubes if key > 0.0}
+        assert built, "the paint's DOI blur and the floor's should have cubes"
+        assert set(source._blurred_cache) == before
+    finally:
+        renderer.release()
+
+
 def test_a_used_environment_moves_to_the_front(gl_context_session, gl_ctx, monkeypatch):
     monkeypatch.setattr(renderer_module, "ENVIRONMENT_CACHE_ENTRIES", 2)
     renderer = Renderer(gl_context_session)

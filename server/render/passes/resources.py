@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from server.paint.environment import Environment
 from server.paint.sparkle import SparkleParams
 
 #: GL_TEXTURE_MAX_ANISOTROPY. 1 (off): llvmpipe's anisotropic filter costs ~40x the fill of a
@@ -26,6 +27,36 @@ ENV_CUBE_MIN = 32
 #: Face size of the irradiance cube (the ambient term): irradiance is the map convolved with a
 #: cosine lobe 180 deg wide, so 32 texels a face (2.8 deg) interpolate it bilinearly to ~1e-4.
 IRRADIANCE_CUBE_SIZE = 32
+
+#: Storage formats of the environment's cubes: name -> GL internal format (None: moderngl's
+#: RGB32F for dtype 'f4'). Texels are computed in float32 and converted by GL at upload.
+#: Bytes a texel as llvmpipe stores them (measured: PSS of 8 cubes of 256 texels a face):
+#: RGB32F 12, RGB16F 8 (kept with a fourth channel), RGB9_E5 4 (a 9-bit mantissa a channel and
+#: one 5-bit exponent shared by the three; 65408 at most, like half floats' 65504).
+ENV_CUBE_FORMATS = {"rgb32f": None, "rgb16f": 0x881B, "rgb9e5": 0x8C3D}
+#: Bytes a texel of each format as llvmpipe stores it (measured, above; tools/memory_probe.py's census).
+ENV_CUBE_TEXEL_BYTES = {"rgb32f": 12, "rgb16f": 8, "rgb9e5": 4}
+#: The format used: RGB9_E5, a third of RGB32F's storage (25 MiB less for the four built-in
+#: environments' 16 cubes) for ΔE00 <= 0.043 mean, 0.088 p95 on the painted pixels of a still
+#: frame against RGB32F cubes (tools/env_cube_error.py, every built-in environment; RGB16F: 0.015,
+#: 0.049 for 12 MiB less). docs/page-speed.md sec. 4, tests/render/test_env_cube_format.py.
+ENV_CUBE_FORMAT = "rgb9e5"
+#: Largest value both half floats (65504) and RGB9_E5 (65408) hold: texels above are clamped here
+#: rather than left to the upload's conversion (inf in a half float; the built-in low sun peaks at ~680).
+ENV_CUBE_MAX_RADIANCE = 65408.0
+
+
+def env_cube_texture(ctx: moderngl.Context, size: int, rgb: np.ndarray, fmt: str | None = None) -> moderngl.TextureCube:
+    """A (6, size, size, 3) scene-linear radiance cube uploaded in :data:`ENV_CUBE_FORMAT` (or
+    ``fmt``, one of :data:`ENV_CUBE_FORMATS`), bilinear, non-finite and negative texels as 0."""
+    name = ENV_CUBE_FORMAT if fmt is None else fmt
+    if name not in ENV_CUBE_FORMATS:
+        raise ValueError(f"environment cube format {name!r}: must be one of {', '.join(ENV_CUBE_FORMATS)}")
+    data = np.nan_to_num(np.asarray(rgb, dtype=np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+    data = np.clip(data, 0.0, ENV_CUBE_MAX_RADIANCE)
+    texture = ctx.texture_cube((size, size), 3, data.tobytes(), dtype="f4", internal_format=ENV_CUBE_FORMATS[name])
+    texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    return texture
 
 
 def _texture_2d(ctx: moderngl.Context, data: np.ndarray, repeat: bool, mipmaps: bool) -> moderngl.Texture:
@@ -235,11 +266,11 @@ class EnvironmentGPU:
         if texture is None:
             size = cube_size_for_blur(key)
             dirs = cube_face_directions(size)
-            rgb = np.asarray(self.environment.radiance(dirs.reshape(-1, 3), key), dtype=np.float64)
-            rgb = np.nan_to_num(np.maximum(rgb, 0.0), nan=0.0, posinf=0.0).reshape(6, size, size, 3)
-            texture = self.ctx.texture_cube((size, size), 3, rgb.astype(np.float32).tobytes(), dtype="f4")
-            texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
-            self._cubes[key] = texture
+            # the blur is read once, for this upload: not kept (6 MiB a paint's DOI, issue 16);
+            # other environments (tests' uniform ones) have radiance(directions, blur_rad) only
+            keep = {"keep": False} if isinstance(self.environment, Environment) else {}
+            rgb = np.asarray(self.environment.radiance(dirs.reshape(-1, 3), key, **keep), dtype=np.float64)
+            texture = self._cubes[key] = env_cube_texture(self.ctx, size, rgb.reshape(6, size, size, 3))
         return texture
 
     def irradiance_cube(self) -> moderngl.TextureCube:
@@ -247,10 +278,8 @@ class EnvironmentGPU:
         reference evaluator uses), :data:`IRRADIANCE_CUBE_SIZE` texels a face."""
         if self._irradiance is None:
             size = IRRADIANCE_CUBE_SIZE
-            rgb = np.asarray(self.environment.irradiance(cube_face_directions(size).reshape(-1, 3)), dtype=np.float32)
-            rgb = np.nan_to_num(np.maximum(rgb, 0.0), nan=0.0, posinf=0.0)
-            self._irradiance = self.ctx.texture_cube((size, size), 3, rgb.tobytes(), dtype="f4")
-            self._irradiance.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            rgb = self.environment.irradiance(cube_face_directions(size).reshape(-1, 3))
+            self._irradiance = env_cube_texture(self.ctx, size, rgb)
         return self._irradiance
 
     def release(self) -> None:
