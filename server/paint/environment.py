@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import functools
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -234,9 +235,12 @@ class Environment:
     equirect : ndarray (H, 2H, 3)
         Scene-linear radiance, finite, >= 0 (negative and NaN values are refused).
     name : str
+    rebuild : callable, optional
+        Returns the same map again, bit for bit (a procedural preset's generator): with one,
+        :meth:`release_map` may free the map, and :attr:`equirect` rebuilds it on next use.
     """
 
-    def __init__(self, equirect: np.ndarray, name: str = "environment"):
+    def __init__(self, equirect: np.ndarray, name: str = "environment", rebuild: Callable[[], np.ndarray] | None = None):
         img = np.asarray(equirect, dtype=np.float32)
         if img.ndim != 3 or img.shape[2] != 3:
             raise ValueError(f"{name}: equirect must be (H, W, 3), got shape {img.shape}")
@@ -245,11 +249,34 @@ class Environment:
             raise ValueError(f"{name}: equirect must be twice as wide as high (at least 4x2), got {w}x{h}")
         if not np.isfinite(img).all() or (img < 0).any():
             raise ValueError(f"{name}: radiance must be finite and non-negative")
-        self.equirect = img
+        self._equirect: np.ndarray | None = img
+        self._rebuild = rebuild
         self.name = name
         self._blurred_cache: dict[float, np.ndarray] = {}
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()  # equirect's rebuild runs inside blurred()'s hold
         self._irradiance_table: np.ndarray | None = None
+
+    @property
+    def equirect(self) -> np.ndarray:
+        """The map (H, 2H, 3) float32; rebuilt here after :meth:`release_map`."""
+        img = self._equirect
+        if img is None:
+            with self._lock:
+                img = self._equirect
+                if img is None:
+                    assert self._rebuild is not None  # released only where there is a rebuild
+                    img = self._equirect = np.asarray(self._rebuild(), dtype=np.float32)
+        return img
+
+    def release_map(self) -> bool:
+        """Free the map if it can be rebuilt (``rebuild``); True if it was freed. What a
+        renderer calls for the environments it is not showing (issue 16, memory: 6 MiB a
+        built-in, read only to build a cube for a DOI blur not built yet)."""
+        with self._lock:
+            if self._rebuild is None or self._equirect is None:
+                return False
+            self._equirect = None
+            return True
 
     # ---- constructors
     @classmethod
@@ -469,9 +496,12 @@ def builtin(name: str, width: int = 1024) -> Environment:
         raise ValueError(f"environment: unknown preset {name!r}; valid: {', '.join(BUILTIN_ENVIRONMENTS)}")
     if width < 8 or width > MAX_WIDTH_PX or width % 2:
         raise ValueError(f"width: must be even and in [8, {MAX_WIDTH_PX}], got {width}")
+    return Environment(_preset_map(name, width), name=name, rebuild=functools.partial(_preset_map, name, width))
+
+
+def _preset_map(name: str, width: int) -> np.ndarray:
     height = width // 2
-    img = np.maximum(_PRESETS[name](equirect_directions(height, width), np.pi / height), 0.0).astype(np.float32)
-    return Environment(img, name=name)
+    return np.maximum(_PRESETS[name](equirect_directions(height, width), np.pi / height), 0.0).astype(np.float32)
 
 
 def showroom(width: int = 1024) -> Environment:

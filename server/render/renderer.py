@@ -207,6 +207,8 @@ class Renderer:
         self._meshes: dict[str, MeshGPU] = {}
         self._levels: dict[tuple[str, int, Placement], MeshGPU] = {}
         self._environments: OrderedDict[str, EnvironmentGPU] = OrderedDict()
+        #: the environment whose CPU-side map is kept (Renderer.environment)
+        self._env_maps_kept: str | None = None
         self._paints: OrderedDict[str, PaintGPU] = OrderedDict()
         self._paint_info: dict[str, PaintInfo] = {}
         self._paint_files: dict[str, object] = {}
@@ -319,6 +321,15 @@ class Renderer:
                     drop()
         else:
             self._environments.move_to_end(name)
+        if self._env_maps_kept != name:
+            # the CPU-side maps of the environments not shown now: 6 MiB a built-in, read only to
+            # build a cube for a blur not built yet, and rebuilt bit for bit then (0.1-0.7 s;
+            # issue 16, memory). The one shown keeps its map: a paint or floor change builds there.
+            for other_name, other in self._environments.items():
+                release = getattr(other.environment, "release_map", None)
+                if other_name != name and release is not None:
+                    release()
+            self._env_maps_kept = name
         return gpu
 
     def release_paints(self, paint_ids: Sequence[str] | None = None) -> None:

@@ -231,3 +231,21 @@ def test_sphere_map_centre_faces_the_camera(showroom):
     R, inside = env_mod.sphere_map_directions(65)
     assert np.allclose(R[32, 32], [0, 0, 1], atol=0.05) and inside[32, 32] and not inside[0, 0]
     assert np.allclose(sm[32, 32], showroom.radiance(M.T @ R[32, 32]), rtol=1e-5)
+
+
+def test_a_released_preset_map_is_rebuilt_bit_for_bit():
+    """Issue 16, memory: a renderer frees the maps of the environments it does not show; the
+    map comes back identical on its next use, and so do the blurs and lookups made from it."""
+    env = env_mod.builtin("night", 256)
+    original = env.equirect.copy()
+    blurred = env.radiance(_random_dirs(500), 0.02, keep=False)
+    assert env.release_map()
+    assert env._equirect is None and not env.release_map()  # released once; nothing to free twice
+    np.testing.assert_array_equal(env.radiance(_random_dirs(500), 0.02, keep=False), blurred)
+    np.testing.assert_array_equal(env.equirect, original)
+
+
+def test_a_map_without_a_rebuild_is_kept():
+    env = Environment(np.ones((8, 16, 3), np.float32), name="uploaded")
+    assert not env.release_map()
+    assert env.equirect.shape == (8, 16, 3)

@@ -55,3 +55,27 @@ def test_a_used_environment_moves_to_the_front(gl_context_session, gl_ctx, monke
         assert list(renderer._environments) == ["showroom", "night"]  # overcast was the least recent
     finally:
         renderer.release()
+
+
+def test_maps_of_environments_not_shown_are_released_and_frames_unchanged(gl_context_session, gl_ctx):
+    """The renderer keeps the CPU-side map of the environment shown only; a frame that needs a
+    released map (a cube for a paint's DOI blur not built yet) rebuilds it, and is the frame of
+    a renderer that never released it (environments without a rebuild keep their maps)."""
+    from server.paint.environment import BUILTIN_ENVIRONMENTS, Environment, _preset_map
+
+    renderer = Renderer(gl_context_session)
+    kept = {name: Environment(_preset_map(name, 1024), name) for name in BUILTIN_ENVIRONMENTS}
+    reference = Renderer(gl_context_session, environments=kept)
+    try:
+        for r in (renderer, reference):
+            r.render(STATE.model_copy(update={"environment": "showroom"}), "still")
+            r.render(STATE.model_copy(update={"environment": "overcast"}), "still")
+        assert renderer._env_source("showroom")._equirect is None  # not shown: released
+        assert renderer._env_source("overcast")._equirect is not None
+        assert kept["showroom"]._equirect is not None
+        switched = STATE.model_copy(update={"environment": "showroom", "paints": ["satin-grey"]})  # its own DOI cube
+        np.testing.assert_array_equal(renderer.render(switched, "still"), reference.render(switched, "still"))
+        assert renderer._env_source("overcast")._equirect is None
+    finally:
+        renderer.release()
+        reference.release()
