@@ -64,6 +64,50 @@ def _generate_car(path: Path) -> None:
     write_car(path)
 
 
+#: Size of the built-in meshes' cache (server/geometry/prepared.py files): the car's is ~4 MB.
+BUILTIN_CACHE_MAX_BYTES = 64 * 1024**2
+
+
+def builtin_cache_file(name: str) -> Path:
+    """Where built-in mesh ``name`` is cached as a prepared mesh: in the LOD cache folder, keyed by
+    the code that builds it, trimesh's version and, for the car, the bytes of ``meshes/car.glb``."""
+    import hashlib
+    from importlib import metadata
+
+    from server.codehash import code_version
+    from server.geometry.simplify import error_cache_dir
+
+    h = hashlib.sha256(f"{name}|{code_version(__name__)}|{metadata.version('trimesh')}".encode())
+    if name == "car":
+        h.update(CAR_PATH.read_bytes())
+    return error_cache_dir() / "builtin" / f"{name}-{h.hexdigest()[:24]}.mesh.npz"
+
+
+def _through_cache(name: str, build) -> Mesh:
+    """``build()``, read from :func:`builtin_cache_file` when there (written on a miss).
+
+    Memory (issue 16, item 6): loading the car's glTF and making the sphere import trimesh (and
+    networkx): ~21 MiB PSS for the life of the render process, which needs only the arrays; a
+    prepared mesh reads back equal (tests/geometry/test_builtin_cache.py)."""
+    from server import paths
+    from server.geometry.prepared import load_prepared, save_prepared
+
+    try:
+        file = builtin_cache_file(name)
+    except OSError:  # car.glb unreadable: built below (it may be generated first)
+        return build()
+    if file.is_file():
+        try:
+            mesh = load_prepared(file)
+            paths.touch(file)
+            return mesh
+        except MeshError as exc:
+            log.warning("built-in mesh cache %s not read, building the mesh: %s", file, exc)
+    mesh = build()
+    paths.store_cached(file, lambda f: save_prepared(mesh, f), BUILTIN_CACHE_MAX_BYTES, "*.mesh.npz")
+    return mesh
+
+
 @functools.lru_cache(maxsize=len(BUILTIN_NAMES))
 def builtin_mesh(name: str) -> Mesh:
     """One of the built-in meshes, cached (arrays are read-only).
@@ -77,7 +121,11 @@ def builtin_mesh(name: str) -> Mesh:
     """
     if name not in BUILTIN_NAMES:
         raise MeshError(None, f"mesh '{name}' is not built in; choose one of {', '.join(BUILTIN_NAMES)} or give a file")
-    return {"car": _car, "panel": _panel, "sphere": _sphere}[name]()
+    if name == "panel":  # numpy alone, faster than a file
+        return _panel()
+    if name == "car" and not CAR_PATH.exists():
+        _car()  # generates it, then keys the cache by its bytes
+    return _through_cache(name, {"car": _car, "sphere": _sphere}[name])
 
 
 def resolve_mesh(name_or_path: str | Path) -> Mesh:

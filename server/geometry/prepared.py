@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -21,7 +22,8 @@ SUFFIX = ".mesh.npz"
 VERSION = 1
 
 
-def save_prepared(mesh: Mesh, path: Path) -> None:
+def save_prepared(mesh: Mesh, path: Path | BinaryIO) -> None:
+    """Write ``mesh`` to ``path`` (a path, or a binary file open for writing)."""
     meta = {"version": VERSION, "name": mesh.name, "repairs": list(mesh.repairs), "parts": mesh.parts,
             "paint_rule": mesh.paint_rule, "framing": mesh.framing}
     arrays = dict(positions=mesh.positions, normals=mesh.normals, indices=mesh.indices, painted=mesh.painted,
@@ -30,6 +32,9 @@ def save_prepared(mesh: Mesh, path: Path) -> None:
         arrays["uvs"] = mesh.uvs
     if mesh.transmission is not None and mesh.transmission.any():
         arrays["transmission"] = mesh.transmission
+    if not isinstance(path, (str, Path)):
+        np.savez(path, **arrays)
+        return
     with open(path, "wb") as handle:
         np.savez(handle, **arrays)
 
