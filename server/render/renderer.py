@@ -207,8 +207,8 @@ class Renderer:
         self._meshes: dict[str, MeshGPU] = {}
         self._levels: dict[tuple[str, int, Placement], MeshGPU] = {}
         self._environments: OrderedDict[str, EnvironmentGPU] = OrderedDict()
-        #: the environment whose CPU-side map is kept (Renderer.environment)
-        self._env_maps_kept: str | None = None
+        #: the environment of the last frame: its CPU-side map outlives release_idle
+        self._env_shown: str | None = None
         self._paints: OrderedDict[str, PaintGPU] = OrderedDict()
         self._paint_info: dict[str, PaintInfo] = {}
         self._paint_files: dict[str, object] = {}
@@ -321,15 +321,7 @@ class Renderer:
                     drop()
         else:
             self._environments.move_to_end(name)
-        if self._env_maps_kept != name:
-            # the CPU-side maps of the environments not shown now: 6 MiB a built-in, read only to
-            # build a cube for a blur not built yet, and rebuilt bit for bit then (0.1-0.7 s;
-            # issue 16, memory). The one shown keeps its map: a paint or floor change builds there.
-            for other_name, other in self._environments.items():
-                release = getattr(other.environment, "release_map", None)
-                if other_name != name and release is not None:
-                    release()
-            self._env_maps_kept = name
+        self._env_shown = name
         return gpu
 
     def release_paints(self, paint_ids: Sequence[str] | None = None) -> None:
@@ -349,8 +341,17 @@ class Renderer:
     def release_idle(self) -> None:
         """Free what only a frame in progress needs: the render targets (a 1280 x 720 still
         frame's MSAA set is ~60 MiB); the next frame allocates its own again (a few ms). The
-        render process calls it when its sessions pause (server/stream/render_process.py)."""
+        render process calls it when its sessions pause (server/stream/render_process.py).
+
+        Also the CPU-side maps of the environments but the last frame's: 6 MiB a built-in, read
+        only to build a cube for a blur not built yet (a new paint's DOI, a floor roughness), and
+        then rebuilt bit for bit (0.1-0.7 s; issue 16, memory). Here, not on a switch: sessions in
+        two environments, or the warm-up's steps between swatches, would rebuild them in turn."""
         self.compositor.release_targets()
+        for name, gpu in self._environments.items():
+            release = getattr(gpu.environment, "release_map", None)
+            if name != self._env_shown and release is not None:
+                release()
 
     def release(self) -> None:
         """Free every GL object this renderer made (the context itself stays)."""

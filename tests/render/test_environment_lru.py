@@ -58,9 +58,10 @@ def test_a_used_environment_moves_to_the_front(gl_context_session, gl_ctx, monke
 
 
 def test_maps_of_environments_not_shown_are_released_and_frames_unchanged(gl_context_session, gl_ctx):
-    """The renderer keeps the CPU-side map of the environment shown only; a frame that needs a
-    released map (a cube for a paint's DOI blur not built yet) rebuilds it, and is the frame of
-    a renderer that never released it (environments without a rebuild keep their maps)."""
+    """When its sessions pause (release_idle) the renderer keeps the CPU-side map of the last
+    frame's environment only; a frame that needs a released map (a cube for a paint's DOI blur
+    not built yet) rebuilds it, and is the frame of a renderer that never released it
+    (environments without a rebuild keep their maps)."""
     from server.paint.environment import BUILTIN_ENVIRONMENTS, Environment, _preset_map
 
     renderer = Renderer(gl_context_session)
@@ -70,12 +71,16 @@ def test_maps_of_environments_not_shown_are_released_and_frames_unchanged(gl_con
         for r in (renderer, reference):
             r.render(STATE.model_copy(update={"environment": "showroom"}), "still")
             r.render(STATE.model_copy(update={"environment": "overcast"}), "still")
-        assert renderer._env_source("showroom")._equirect is None  # not shown: released
+            r.release_idle()
+        assert renderer._env_source("showroom")._equirect is None  # not the last frame's: released
         assert renderer._env_source("overcast")._equirect is not None
         assert kept["showroom"]._equirect is not None
         switched = STATE.model_copy(update={"environment": "showroom", "paints": ["satin-grey"]})  # its own DOI cube
         np.testing.assert_array_equal(renderer.render(switched, "still"), reference.render(switched, "still"))
+        assert renderer._env_source("overcast")._equirect is not None  # kept until the next pause
+        renderer.release_idle()
         assert renderer._env_source("overcast")._equirect is None
+        assert renderer._env_source("showroom")._equirect is not None
     finally:
         renderer.release()
         reference.release()
