@@ -51,7 +51,7 @@ PAINT_CACHE_ENTRIES = 8
 #: Environments kept built: every built-in one (the warm-up builds them while no session is open,
 #: so that a switch costs no build: 2.7-7 s on the loaded 2-core llvmpipe machine, holding every
 #: session's frames) and one uploaded .hdr; beyond that the least recently used is freed (~22 MiB
-#: each in the render process).
+#: each in the render process with RGB32F cubes and the blurs kept; ~3 MiB now, RGB9_E5 cubes).
 ENVIRONMENT_CACHE_ENTRIES = len(BUILTIN_ENVIRONMENTS) + 1
 
 
@@ -308,8 +308,9 @@ class Renderer:
     def environment(self, name: str) -> EnvironmentGPU:
         """The maps of environment ``name``, built on first use and kept in a least-recently-used
         cache of :data:`ENVIRONMENT_CACHE_ENTRIES` (issue 16, memory: each built-in environment
-        held ~22 MiB in the render process, its cubes and the CPU-side blurs they came from: the
-        bound is for uploaded environments)."""
+        held ~22 MiB in the render process, its RGB32F cubes and the CPU-side blurs they came
+        from; now ~3 MiB of RGB9_E5 cubes, the blurs not kept and the map released at
+        :meth:`release_idle`: the bound is for uploaded environments)."""
         gpu = self._environments.get(name)
         if gpu is None:
             gpu = self._environments[name] = EnvironmentGPU(self.ctx, self._env_source(name), name)

@@ -22,7 +22,8 @@ it is ready (``/healthz``: ``ready``), one at a time, on the GL thread, between 
 * ``environment:<name>`` for the other built-in environments (measured: a first frame under a new
   one took 4.4-4.9 s, its maps and prefiltered lobes built; 0.5 s after), done after ``ready``
   so that a first session does not wait for them, yet before any environment switch of a
-  session that starts a while after the server. They cost ~22 MiB each in the render process;
+  session that starts a while after the server. They cost ~22 MiB each in the render process
+  (~3 MiB since the cubes are RGB9_E5 and their blurs and maps are not kept, docs/page-speed.md sec. 4);
   building them on a switch instead (tried, for memory) made a first switch 7.1 s in
   ``bench page`` against 1.5-2.9 s and held every session's frames meanwhile, so they stay
   (``Renderer.environment`` keeps every built-in one and one upload).
