@@ -51,7 +51,7 @@ PAINT_CACHE_ENTRIES = 8
 #: Environments kept built: every built-in one (the warm-up builds them while no session is open,
 #: so that a switch costs no build: 2.7-7 s on the loaded 2-core llvmpipe machine, holding every
 #: session's frames) and one uploaded .hdr; beyond that the least recently used is freed (~22 MiB
-#: each in the render process).
+#: each in the render process with RGB32F cubes and the blurs kept; ~3 MiB now, RGB9_E5 cubes).
 ENVIRONMENT_CACHE_ENTRIES = len(BUILTIN_ENVIRONMENTS) + 1
 
 
@@ -207,6 +207,8 @@ class Renderer:
         self._meshes: dict[str, MeshGPU] = {}
         self._levels: dict[tuple[str, int, Placement], MeshGPU] = {}
         self._environments: OrderedDict[str, EnvironmentGPU] = OrderedDict()
+        #: the environment of the last frame: its CPU-side map outlives release_idle
+        self._env_shown: str | None = None
         self._paints: OrderedDict[str, PaintGPU] = OrderedDict()
         self._paint_info: dict[str, PaintInfo] = {}
         self._paint_files: dict[str, object] = {}
@@ -306,8 +308,9 @@ class Renderer:
     def environment(self, name: str) -> EnvironmentGPU:
         """The maps of environment ``name``, built on first use and kept in a least-recently-used
         cache of :data:`ENVIRONMENT_CACHE_ENTRIES` (issue 16, memory: each built-in environment
-        held ~22 MiB in the render process, its cubes and the CPU-side blurs they came from: the
-        bound is for uploaded environments)."""
+        held ~22 MiB in the render process, its RGB32F cubes and the CPU-side blurs they came
+        from; now ~3 MiB of RGB9_E5 cubes, the blurs not kept and the map released at
+        :meth:`release_idle`: the bound is for uploaded environments)."""
         gpu = self._environments.get(name)
         if gpu is None:
             gpu = self._environments[name] = EnvironmentGPU(self.ctx, self._env_source(name), name)
@@ -319,6 +322,7 @@ class Renderer:
                     drop()
         else:
             self._environments.move_to_end(name)
+        self._env_shown = name
         return gpu
 
     def release_paints(self, paint_ids: Sequence[str] | None = None) -> None:
@@ -338,8 +342,17 @@ class Renderer:
     def release_idle(self) -> None:
         """Free what only a frame in progress needs: the render targets (a 1280 x 720 still
         frame's MSAA set is ~60 MiB); the next frame allocates its own again (a few ms). The
-        render process calls it when its sessions pause (server/stream/render_process.py)."""
+        render process calls it when its sessions pause (server/stream/render_process.py).
+
+        Also the CPU-side maps of the environments but the last frame's: 6 MiB a built-in, read
+        only to build a cube for a blur not built yet (a new paint's DOI, a floor roughness), and
+        then rebuilt bit for bit (0.1-0.7 s; issue 16, memory). Here, not on a switch: sessions in
+        two environments, or the warm-up's steps between swatches, would rebuild them in turn."""
         self.compositor.release_targets()
+        for name, gpu in self._environments.items():
+            release = getattr(gpu.environment, "release_map", None)
+            if name != self._env_shown and release is not None:
+                release()
 
     def release(self) -> None:
         """Free every GL object this renderer made (the context itself stays)."""
