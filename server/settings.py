@@ -125,6 +125,10 @@ class Settings(BaseSettings):
         60.0, ge=0.0, description="idle time after the last input before the still frame (60: bench stream, N = 1)"
     )
     max_frames_in_flight: int = Field(2, ge=1, le=8, description="unacknowledged frames per stream")
+    frame_trace_path: Path | None = Field(
+        None, description="append a JSON line per state message and frame sent, with its timings (server/stream/trace.py; "
+        "python -m server bench page sets it); default: off",
+    )
     encoder_threads: int = Field(2, ge=1, le=32, description="JPEG encoder pool (the GL thread never encodes)")
     snapshot_max_side_px: int = Field(4096, ge=16, le=4096, description="largest snapshot.png side")
     snapshot_max_pixels: int = Field(

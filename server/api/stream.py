@@ -43,6 +43,7 @@ from server.api.jsoninput import JsonInputError, loads
 from server.api.limits import TokenBucket
 from server.stream.frames import HEADER_BYTES
 from server.stream.sessions import Session, SessionLimitError, StateError
+from server.stream.trace import now_ms
 
 log = logging.getLogger(__name__)
 
@@ -227,6 +228,11 @@ class _Handler:
                 self.reject("state", f"state.{field}" if not field.startswith("state") else field, reason)
             return
         self.services.gl.wake()
+        trace = self.services.gl.trace
+        if trace.enabled:
+            with self.session.lock:
+                version, interacting = self.session.version, self.session.state.interacting
+            trace.event("state", session=self.session.id, seq=seq, version=version, interacting=interacting, t_ms=now_ms())
         if isinstance(partial, dict) and "camera" in partial:
             self.check_stop(seq)
 

@@ -53,14 +53,22 @@ FULL_MATRIX = [(1280, 720, 1.0), (1440, 900, 1.0), (1280, 720, 2.0), (1440, 900,
 
 #: Installed in the page after boot: timestamps of frames and pointer events.
 INSTRUMENT = """() => {
-  const c = window.clearcoat; const rec = { frames: [], inputs: [], ups: [] };
+  const c = window.clearcoat; const rec = { frames: [], inputs: [], ups: [], sends: [], arrivals: [], origin: performance.timeOrigin };
   window.__bench = rec;
   const hooks = c.stream.hooks; const onFrame = hooks.onFrame;
   hooks.onFrame = (bitmap, header, bytes, latency, current) => {
     onFrame(bitmap, header, bytes, latency, current);
     rec.frames.push({ t: performance.now(), seq: header.client_seq, tier: header.tier, pending: Boolean(header.pending),
-                      w: header.width, h: header.height, render_ms: header.render_ms, bytes, badge: document.body.dataset.badge });
+                      w: header.width, h: header.height, render_ms: header.render_ms, encode_ms: header.encode_ms,
+                      frame_id: header.frame_id, server_ms: header.server_time_ms, bytes, badge: document.body.dataset.badge });
   };
+  // when each state message leaves and each frame message arrives (the still's breakdown)
+  const stream = c.stream; const wsSend = stream.wsSend.bind(stream); const onBinary = stream.onBinary.bind(stream);
+  stream.wsSend = (text) => {
+    if (text.startsWith('{"type":"state"')) rec.sends.push({ t: performance.now(), seq: JSON.parse(text).seq });
+    wsSend(text);
+  };
+  stream.onBinary = (buf) => { rec.arrivals.push({ t: performance.now(), frame_id: new DataView(buf).getUint32(8, true) }); return onBinary(buf); };
   const canvas = document.getElementById('frame');
   // bubbling listeners on window run after the canvas's own handlers: the store holds the new state
   window.addEventListener('pointermove', (e) => { if (e.buttons) rec.inputs.push({ t: e.timeStamp, v: c.store.version }); });
@@ -108,14 +116,61 @@ def _wait(page, predicate: str, timeout_s: float = WAIT_S) -> bool:
 
 def _records(page) -> dict:
     return page.evaluate("() => { const r = window.__bench; const out = structuredClone(r); "
-                         "r.frames.length = 0; r.inputs.length = 0; r.ups.length = 0; return out; }")  # fmt: skip
+                         "for (const k of ['frames', 'inputs', 'ups', 'sends', 'arrivals']) r[k].length = 0; return out; }")  # fmt: skip
 
 
 def _now(page) -> float:
     return float(page.evaluate("() => performance.now()"))
 
 
-def _drag(page, box: dict, seconds: float, hz: float, index: int) -> dict:
+def still_breakdown(rec: dict, t_up: float, up_version: int, still: dict, trace: list[dict]) -> dict | None:
+    """Where mouse-up to the still frame went (ms), from the page's records and the server's
+    frame trace (server/stream/trace.py; both clocks Unix time on one machine).
+
+    ``send``: pointer-up to the state message that carries it leaving the page (the page sends at
+    most once an animation frame); ``to_server``: to the server having merged it; ``in_flight``:
+    the rest of the render the GL thread was busy with then; ``interactive_after``: frames
+    rendered after it before the still (count and ms); ``wait``: what is left before the still was
+    claimed (the still delay, acknowledgements of frames in flight); ``render``: the still's render
+    and read-back (the GL thread's measure, pipe included); ``encode_queue`` / ``encode``: its JPEG;
+    ``to_page``: sent to arrived in the page; ``decode_draw``: arrived to drawn. None when a
+    record is missing.
+    """
+    origin = rec["origin"]
+    send = next((m for m in rec["sends"] if m["seq"] >= up_version and m["t"] >= t_up - 1.0), None)
+    if send is None:
+        return None
+    merged = next((e for e in trace if e["kind"] == "state" and e["seq"] == send["seq"]), None)
+    frames = [e for e in trace if e["kind"] == "frame"]
+    arrival = next((a for a in rec["arrivals"] if a["frame_id"] == still["frame_id"] and a["t"] <= still["t"]), None)
+    candidates = [e for e in frames if e["frame_id"] == still["frame_id"] and e["tier"] == "still"]
+    if merged is None or arrival is None or not candidates:
+        return None
+    own = min(candidates, key=lambda e: abs(e["sent_ms"] - origin - arrival["t"]))
+    t_merged = merged["t_ms"]
+    session = [e for e in frames if e["session"] == own["session"]]
+    busy = [e for e in session if e["claim_ms"] < t_merged < e["render_end_ms"]]
+    between = [e for e in session if t_merged <= e["claim_ms"] < own["claim_ms"]]
+    in_flight = busy[0]["render_end_ms"] - t_merged if busy else 0.0
+    between_ms = sum(e["render_end_ms"] - e["claim_ms"] for e in between)
+    return {
+        "send_ms": send["t"] - t_up,
+        "to_server_ms": t_merged - origin - send["t"],
+        "in_flight_ms": in_flight,
+        "interactive_after": len(between),
+        "interactive_after_ms": between_ms,
+        "wait_ms": own["claim_ms"] - t_merged - in_flight - between_ms,
+        "render_ms": own["render_end_ms"] - own["claim_ms"],
+        "encode_queue_ms": own["encode_start_ms"] - own["render_end_ms"],
+        "encode_ms": own["encode_ms"],
+        "to_page_ms": arrival["t"] - (own["sent_ms"] - origin),
+        "decode_draw_ms": still["t"] - arrival["t"],
+        "kib": own["bytes"] / 1024,
+        "size": [own["width"], own["height"]],
+    }
+
+
+def _drag(page, box: dict, seconds: float, hz: float, index: int, trace_path: Path | None = None) -> dict:
     """One drag across the canvas's middle, then the wait for the still frame."""
     _records(page)  # forget what came before
     cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
@@ -138,6 +193,7 @@ def _drag(page, box: dict, seconds: float, hz: float, index: int) -> dict:
     rec = _records(page)
     ups = rec["ups"]
     t_up = ups[-1]["t"] if ups else _now(page)
+    up_version = ups[-1]["v"] if ups else 0
     during = [f for f in rec["frames"] if t_down <= f["t"] <= t_up]
     times = np.array([f["t"] for f in during])
     gaps = np.diff(times) if len(times) > 1 else np.array([])
@@ -152,6 +208,11 @@ def _drag(page, box: dict, seconds: float, hz: float, index: int) -> dict:
             latencies.append(frames[j]["t"] - event["t"])
     after = [f for f in frames if f["t"] > t_up and f["badge"] == "still"]
     drag_s = (t_up - t_down) / 1000.0
+    breakdown = None
+    if still and after and trace_path is not None and trace_path.exists():
+        from server.stream.trace import read_trace
+
+        breakdown = still_breakdown(rec, t_up, up_version, after[0], read_trace(trace_path))
     return {
         "drag": index,
         "seconds": drag_s,
@@ -168,6 +229,7 @@ def _drag(page, box: dict, seconds: float, hz: float, index: int) -> dict:
         "render_ms_p50": _pct([f["render_ms"] for f in during], 50),
         "kib_per_frame": float(np.mean([f["bytes"] for f in during])) / 1024 if during else None,
         "mouse_up_to_still_ms": (after[0]["t"] - t_up) if (still and after) else None,
+        "up_to_still_breakdown": breakdown,
     }
 
 
@@ -232,6 +294,9 @@ def run_config(browser, width: int, height: int, dpr: float, args) -> dict:
         caches = tempfile.mkdtemp(prefix="clearcoat-page-caches-")
         os.environ["CLEARCOAT_CACHE_DIR"] = str(Path(caches) / "textures")
         os.environ["CLEARCOAT_LOD_CACHE_DIR"] = str(Path(caches) / "lod")
+    trace_dir = tempfile.mkdtemp(prefix="clearcoat-page-trace-")
+    trace_path = Path(trace_dir) / "frames.jsonl"
+    os.environ["CLEARCOAT_FRAME_TRACE_PATH"] = str(trace_path)
     t_start = time.perf_counter()
     server = ServerProcess(list(args.server_arg))
     os.environ.clear()
@@ -243,7 +308,7 @@ def run_config(browser, width: int, height: int, dpr: float, args) -> dict:
         health = httpx.get(server.http + "/healthz", timeout=5.0).json()
         context, page, first_cold, still_cold = _open(browser, server.http + "/" + (f"?{args.query}" if args.query else ""), width, height, dpr)
         box = page.evaluate(INSTRUMENT)
-        drags = [_drag(page, box, args.drag_s, args.hz, k) for k in range(1, DRAGS + 1)]
+        drags = [_drag(page, box, args.drag_s, args.hz, k, trace_path) for k in range(1, DRAGS + 1)]
         switches = [_switch(page, _pick_other_paint, "paint"), _switch(page, _other_environment, "environment"),
                     _switch(page, _light_preset, "light preset")]  # fmt: skip
         context.close()
@@ -254,6 +319,7 @@ def run_config(browser, width: int, height: int, dpr: float, args) -> dict:
         server.stop()
         if caches:
             shutil.rmtree(caches, ignore_errors=True)
+        shutil.rmtree(trace_dir, ignore_errors=True)
     by_index = {d["drag"]: d for d in drags}
     first, fifth = by_index[1]["fps"], by_index[DRAGS]["fps"]
     return {
@@ -326,6 +392,10 @@ def run(args: argparse.Namespace) -> int:
                     print(f"  drag {d['drag']}: {fmt(d['fps'], '.1f')} fps, gap p50/p95/max {fmt(d['frame_gap_p50_ms'])}/"
                           f"{fmt(d['frame_gap_p95_ms'])}/{fmt(d['frame_gap_max_ms'])} ms, input->frame p50/p95 "
                           f"{fmt(d['latency_p50_ms'])}/{fmt(d['latency_p95_ms'])} ms, up->still {fmt(d['mouse_up_to_still_ms'])} ms")  # fmt: skip
+                    b = d.get("up_to_still_breakdown")
+                    if b:
+                        print("    up->still: " + ", ".join(f"{k[:-3] if k.endswith('_ms') else k} {v:.0f}" if isinstance(v, float) else f"{k} {v}"
+                                                      for k, v in b.items()))  # fmt: skip
                 for s in r["switches"]:
                     print(f"  {s['switch']} -> still {fmt(s['to_still_ms'])} ms ({s['pending_frames']} pending frames)")
         finally:

@@ -62,6 +62,7 @@ from server.stream.baker import PaintBaker
 from server.stream.render_process import WorkerDied
 from server.stream.scale import InteractiveScale
 from server.stream.sessions import FrameJob, Session
+from server.stream.trace import FrameTrace, now_ms
 
 log = logging.getLogger(__name__)
 
@@ -162,6 +163,8 @@ class GLThread:
         self._to_prepare: SceneState | None = None
         self.renderer_error: str | None = None
         self._last_used = time.monotonic()
+        #: per-frame timings (``Settings.frame_trace_path``; off by default)
+        self.trace = FrameTrace(settings.frame_trace_path)
         self._encoders = ThreadPoolExecutor(settings.encoder_threads, thread_name_prefix="clearcoat-encode")
         self._thread = threading.Thread(target=self._run, name="clearcoat-gl", daemon=True)
 
@@ -466,6 +469,7 @@ class GLThread:
         return float(max(session.interactive_scale.factor, floor))
 
     def _render_frame(self, job: FrameJob, session: Session) -> None:
+        claim_ms = now_ms()
         try:
             state = self._resolve(job.state)
             stand_in = self._stand_in(state, session)
@@ -485,12 +489,15 @@ class GLThread:
             job.sink.deliver(json.dumps({"type": "error", "field": "(render)", "reason": public_reason(exc)}))
             return
         session.shown_paints = list(rendered.paints)
-        self._encoders.submit(self._encode_and_send, job, session, rgb, render_s, stand_in is not None, depth_block)
+        times = {"claim_ms": claim_ms, "render_end_ms": now_ms()} if self.trace.enabled else None
+        self._encoders.submit(self._encode_and_send, job, session, rgb, render_s, stand_in is not None, depth_block, times)
         self._to_prepare = state if job.tier == "still" and stand_in is None else None
 
     def _encode_and_send(self, job: FrameJob, session: Session, rgb: np.ndarray, render_s: float,
-                         pending: bool = False, depth: DepthBlock | None = None) -> None:
+                         pending: bool = False, depth: DepthBlock | None = None,
+                         times: dict[str, float] | None = None) -> None:
         try:
+            encode_start_ms = now_ms()
             quality = self.settings.frame_quality_still if job.tier == "still" else self.settings.frame_quality_interactive
             t0 = time.perf_counter()
             jpeg = encode_jpeg(rgb, quality, subsampling="444" if job.tier == "still" else "420")
@@ -505,6 +512,12 @@ class GLThread:
             if job.sink.deliver(message):
                 self.metrics.frames.labels(job.tier).inc()
                 self.metrics.frame_bytes.observe(len(message))
+                if times is not None:
+                    self.trace.event("frame", session=job.session_id, frame_id=job.frame_id, tier=job.tier,
+                                     version=job.state_version, seq=job.client_seq, **times,
+                                     encode_start_ms=encode_start_ms, sent_ms=header.server_time_ms,
+                                     render_ms=render_s * 1e3, encode_ms=encode_s * 1e3, bytes=len(message),
+                                     width=rgb.shape[1], height=rgb.shape[0])  # fmt: skip
             else:
                 self.metrics.dropped_frames.inc()
         except Exception:

@@ -9,7 +9,12 @@ change). The stream rules of DESIGN section 6 live in :meth:`Session.next_frame`
 * nothing is rendered when nothing changed;
 * the interactive tier answers changes at once; the still tier follows ``still_delay_ms`` after
   the last input once the client no longer says ``interacting`` (``quality`` 'interactive' or
-  'still' in the state pins one tier).
+  'still' in the state pins one tier);
+* except when the client ends an interaction (``interacting`` true -> false: the pointer is up,
+  the wheel or a slider has stopped): then the still frame is the next one, at once. The client
+  said the input is over, so there is nothing for the delay to wait for, and an interactive
+  frame of that state (a drag's last camera) would only hold the still back by its render time
+  (measured in ``bench page``: 57-186 ms of the loaded machine's up->still).
 
 All fields are guarded by the session's lock; the GL thread, the encoder pool and the event
 loop all touch them.
@@ -118,6 +123,9 @@ class Session:
     claimed: bool = True
     #: the version last written to the database
     stored_version: int = 0
+    #: the client ended an interaction (``interacting`` went true -> false) and no still frame
+    #: has been claimed since: the still is the next frame, without ``still_delay_ms``
+    released: bool = False
 
     def __post_init__(self) -> None:
         if not self.token_hash:
@@ -147,6 +155,10 @@ class Session:
             self.last_active = self.last_input = now
             if client_seq is not None:
                 self.client_seq = client_seq
+            if new.interacting:
+                self.released = False
+            elif self.state.interacting:
+                self.released = True
             if new != self.state:
                 self.state = new
                 self.version += 1
@@ -199,6 +211,9 @@ class Session:
         if pinned in ("interactive", "still"):
             done = self.sent_version == self.version and self.sent_tier == pinned
             return (None if done else pinned), None
+        if self.released and not self.state.interacting and not (self.sent_version == self.version
+                                                                  and self.sent_tier == "still"):
+            return "still", None  # the interaction is over: the still at once, no interactive frame first
         still_due = self.last_input + still_delay_s
         quiet = not self.state.interacting and now >= still_due
         if self.sent_version != self.version:
@@ -224,6 +239,8 @@ class Session:
                 return None, due
             if tier == "still" and defer_still_s > 0.0 and now < self.last_input + still_delay_s + defer_still_s:
                 return None, None
+            if tier == "still":
+                self.released = False
             self.frame_id += 1
             self.outstanding.add(self.frame_id)
             self.sent_version, self.sent_tier = self.version, tier

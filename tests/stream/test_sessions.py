@@ -68,13 +68,8 @@ def test_latest_state_wins_and_in_flight_cap():
 
 def test_still_follows_the_last_input():
     s = streaming_session()
-    s.apply({"camera": {"azimuth_deg": 10.0}, "interacting": True})
-    t = s.last_input
-    job, _ = s.next_frame(t + 0.01, DELAY_S, 2)
-    assert job.tier == "interactive"
-    s.ack(job.frame_id)
-    assert s.next_frame(t + 5.0, DELAY_S, 2) == (None, None)  # still interacting: no still frame
-    s.apply({"interacting": False})
+    s.ack(s.next_frame(1.0, DELAY_S, 2)[0].frame_id)  # the session's first frame (a still)
+    s.apply({"exposure_ev": 1.0})  # a change while not interacting (a click, a typed value)
     t = s.last_input
     job, _ = s.next_frame(t + 0.001, DELAY_S, 2)  # the change itself: interactive at once
     assert job.tier == "interactive"
@@ -83,6 +78,53 @@ def test_still_follows_the_last_input():
     job, _ = s.next_frame(t + DELAY_S + 0.001, DELAY_S, 2)
     assert job.tier == "still"
     assert s.next_frame(t + 10.0, DELAY_S, 2)[0] is None
+
+
+def test_pointer_up_starts_the_still_at_once():
+    """The end of an interaction (interacting true -> false) makes the still the next frame: no
+    interactive frame of the final state and no still delay before it (issue 16, up->still)."""
+    s = streaming_session()
+    s.apply({"camera": {"azimuth_deg": 10.0}, "interacting": True})
+    t = s.last_input
+    job, _ = s.next_frame(t + 0.01, DELAY_S, 2)
+    assert job.tier == "interactive"
+    s.ack(job.frame_id)
+    assert s.next_frame(t + 5.0, DELAY_S, 2) == (None, None)  # still interacting: no still frame
+    # the pointer's last move and the release in one message (the page sends once a frame)
+    s.apply({"camera": {"azimuth_deg": 11.0}, "interacting": False})
+    t = s.last_input
+    job, _ = s.next_frame(t + 0.001, DELAY_S, 2)  # well inside the still delay
+    assert job.tier == "still" and job.state.camera.azimuth_deg == 11.0 and not job.state.interacting
+    s.ack(job.frame_id)
+    assert s.next_frame(t + 10.0, DELAY_S, 2)[0] is None  # and nothing after it
+    # a press and release without a move: the interactive frame of the press, then the still
+    s.apply({"interacting": True})
+    s.ack(s.next_frame(t + 11.0, DELAY_S, 2)[0].frame_id)
+    s.apply({"interacting": False})
+    job, _ = s.next_frame(s.last_input + 0.001, DELAY_S, 2)
+    assert job.tier == "still"
+
+
+def test_a_release_waits_for_the_frames_in_flight():
+    s = streaming_session()
+    s.apply({"camera": {"azimuth_deg": 10.0}, "interacting": True})
+    first, _ = s.next_frame(s.last_input, DELAY_S, 2)
+    s.apply({"camera": {"azimuth_deg": 12.0}})
+    second, _ = s.next_frame(s.last_input, DELAY_S, 2)
+    s.apply({"interacting": False})
+    assert s.next_frame(s.last_input + 0.001, DELAY_S, 2)[0] is None  # two in flight: the cap holds
+    s.ack(first.frame_id)
+    assert s.next_frame(s.last_input + 0.002, DELAY_S, 2)[0].tier == "still"
+
+
+def test_a_new_interaction_cancels_the_release():
+    s = streaming_session()
+    s.apply({"interacting": True})
+    s.ack(s.next_frame(s.last_input, DELAY_S, 2)[0].frame_id)
+    s.apply({"interacting": False})
+    s.apply({"camera": {"azimuth_deg": 30.0}, "interacting": True})  # grabbed again before any frame
+    job, _ = s.next_frame(s.last_input + 0.001, DELAY_S, 2)
+    assert job.tier == "interactive"
 
 
 def test_pinned_quality():
