@@ -157,7 +157,7 @@ def still_breakdown(rec: dict, t_up: float, up_version: int, still: dict, trace:
         "send_ms": send["t"] - t_up,
         "to_server_ms": t_merged - origin - send["t"],
         "in_flight_ms": in_flight,
-        "interactive_after": len(between),
+        "interactive_frames_after": len(between),
         "interactive_after_ms": between_ms,
         "wait_ms": own["claim_ms"] - t_merged - in_flight - between_ms,
         "render_ms": own["render_end_ms"] - own["claim_ms"],
@@ -394,8 +394,8 @@ def run(args: argparse.Namespace) -> int:
                           f"{fmt(d['latency_p50_ms'])}/{fmt(d['latency_p95_ms'])} ms, up->still {fmt(d['mouse_up_to_still_ms'])} ms")  # fmt: skip
                     b = d.get("up_to_still_breakdown")
                     if b:
-                        print("    up->still: " + ", ".join(f"{k[:-3] if k.endswith('_ms') else k} {v:.0f}" if isinstance(v, float) else f"{k} {v}"
-                                                      for k, v in b.items()))  # fmt: skip
+                        print("    up->still ms: " + ", ".join(f"{k.removesuffix('_ms')} {v:.0f}" if isinstance(v, float) else f"{k} {v}"
+                                                         for k, v in b.items()))  # fmt: skip
                 for s in r["switches"]:
                     print(f"  {s['switch']} -> still {fmt(s['to_still_ms'])} ms ({s['pending_frames']} pending frames)")
         finally:

@@ -250,6 +250,14 @@ class Environment:
         self._blurred_cache: dict[float, np.ndarray] = {}
         self._lock = threading.Lock()
         self._irradiance_table: np.ndarray | None = None
+        self._digest: str | None = None
+
+    @property
+    def digest(self) -> str:
+        """:func:`map_digest` of the map (computed once)."""
+        if self._digest is None:
+            self._digest = map_digest(self.equirect)
+        return self._digest
 
     # ---- constructors
     @classmethod
@@ -338,8 +346,7 @@ class Environment:
         ``EnvironmentGPU.irradiance_cube``)."""
         table = self._irradiance_table
         if table is None:
-            h = IRRADIANCE_TABLE_HEIGHT
-            table = self._irradiance_table = brute_force_irradiance(self.equirect, equirect_directions(h, 2 * h))
+            table = self._irradiance_table = irradiance_table(self.equirect)
         return _bilinear_equirect(table, equirect_uv(normals))
 
 
@@ -515,9 +522,60 @@ def _irradiance_source(img: np.ndarray, height: int = IRRADIANCE_SOURCE_HEIGHT) 
     return _downsample(img, factor) if factor > 1 else img
 
 
-def brute_force_irradiance(equirect: np.ndarray, normals: np.ndarray, chunk: int = 2048) -> np.ndarray:
+def map_digest(equirect: np.ndarray) -> str:
+    """A key of a map's content (shape and float32 texels)."""
+    import hashlib
+
+    img = np.ascontiguousarray(equirect, dtype=np.float32)
+    h = hashlib.sha1(str(img.shape).encode())
+    h.update(img.tobytes())
+    return h.hexdigest()
+
+
+def disk_cached(what: str, digest: str, code: str, build, dtype=np.float32) -> np.ndarray:
+    """``build()`` (an array of ``dtype``) cached on disk per map ``digest``, ``what`` (the
+    parameters) and the code version of module ``code`` (the builder's); lossless .npy files in
+    the floor bake cache (``$CLEARCOAT_STAGE_CACHE_DIR``, default ``<data dir>/cache/stage``,
+    bounded with it). What is built from an environment map alone, whatever the camera: the
+    irradiance table here, the renderer's cube maps (server/render/passes/resources.py). A
+    folder that cannot be written costs the build each time, never correctness."""
+    import hashlib
+
+    from server import paths
+    from server.codehash import code_version
+
+    key = hashlib.sha1(f"{what}|{digest}|{code_version(code)}".encode()).hexdigest()[:24]
+    path = paths.cache_dir("CLEARCOAT_STAGE_CACHE_DIR", "cache", "stage") / f"env-{key}.npy"
+    if path.is_file():
+        try:
+            value = np.load(path)
+            if value.dtype == dtype:
+                paths.touch(path)
+                return value
+        except (OSError, ValueError):
+            pass
+    value = np.asarray(build(), dtype)
+    paths.store_cached(path, lambda f: np.save(f, value),
+                       paths.max_bytes("CLEARCOAT_STAGE_CACHE_MAX_BYTES", paths.STAGE_CACHE_MAX_BYTES), "*.npy")
+    return value
+
+
+def irradiance_table(equirect: np.ndarray, height: int = IRRADIANCE_TABLE_HEIGHT) -> np.ndarray:
+    """The brute-force irradiance (:func:`brute_force_irradiance`) on the normals of a
+    (height, 2 height) equirect grid, (height, 2 height, 3) float64, cached on disk
+    (:func:`disk_cached`): 64 x 128 normals against every source texel took 2.0 s
+    (loaded 2-core EPYC) of the first frame under an environment, on every environment or light
+    preset switch of a server whose warm-up had not built it yet (issue 16); a hit is ~1 ms."""
+    img = np.ascontiguousarray(equirect, dtype=np.float32)
+    return disk_cached(f"irradiance|{height}", map_digest(img), __name__,
+                       lambda: brute_force_irradiance(img, equirect_directions(height, 2 * height)), np.float64)
+
+
+def brute_force_irradiance(equirect: np.ndarray, normals: np.ndarray, chunk: int = 512) -> np.ndarray:
     """E(N) / pi for unit normals (..., 3): the cosine-weighted integral of the map over each
-    normal's hemisphere, summed over every texel (no approximation beyond the source texels)."""
+    normal's hemisphere, summed over every texel (no approximation beyond the source texels).
+    ``chunk`` normals at a time: 512 (a 32 MiB cosine block against 64 x 128 source texels) gives
+    the same values as 2048 bit for bit in 0.63x the time (1253 -> 784 ms, loaded machine)."""
     img = _irradiance_source(equirect)
     h, w = img.shape[:2]
     dirs = equirect_directions(h, w).reshape(-1, 3)

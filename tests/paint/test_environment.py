@@ -231,3 +231,30 @@ def test_sphere_map_centre_faces_the_camera(showroom):
     R, inside = env_mod.sphere_map_directions(65)
     assert np.allclose(R[32, 32], [0, 0, 1], atol=0.05) and inside[32, 32] and not inside[0, 0]
     assert np.allclose(sm[32, 32], showroom.radiance(M.T @ R[32, 32]), rtol=1e-5)
+
+
+def test_irradiance_table_is_cached_on_disk_bit_for_bit(monkeypatch, tmp_path):
+    """The irradiance table (the floor's ambient and the ambient term's cube) is computed once
+    per map and code version; a new Environment of the same map loads it, the same float64 values."""
+    monkeypatch.setenv("CLEARCOAT_STAGE_CACHE_DIR", str(tmp_path))
+    img = env_mod.builtin("night", 256).equirect
+    first = Environment(img.copy(), "a")
+    up = np.array([[0.0, 1.0, 0.0]])
+    value = first.irradiance(up)
+    assert list(tmp_path.glob("env-*.npy"))
+    computed = env_mod.brute_force_irradiance(img, env_mod.equirect_directions(64, 128))
+    calls = []
+    monkeypatch.setattr(env_mod, "brute_force_irradiance", lambda *a, **k: calls.append(1) or computed)
+    second = Environment(img.copy(), "b")
+    assert np.array_equal(second.irradiance(up), value) and not calls  # from the disk
+    assert np.array_equal(second._irradiance_table, computed)
+    other = Environment(img * 0.5, "dimmer")  # another map: another entry
+    other.irradiance(up)
+    assert calls == [1]
+
+
+def test_brute_force_irradiance_chunks_agree_bit_for_bit():
+    img = env_mod.builtin("overcast", 256).equirect
+    normals = env_mod.equirect_directions(16, 32)
+    assert np.array_equal(env_mod.brute_force_irradiance(img, normals, chunk=512),
+                          env_mod.brute_force_irradiance(img, normals, chunk=2048))

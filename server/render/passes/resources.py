@@ -234,9 +234,13 @@ class EnvironmentGPU:
         texture = self._cubes.get(key)
         if texture is None:
             size = cube_size_for_blur(key)
-            dirs = cube_face_directions(size)
-            rgb = np.asarray(self.environment.radiance(dirs.reshape(-1, 3), key), dtype=np.float64)
-            rgb = np.nan_to_num(np.maximum(rgb, 0.0), nan=0.0, posinf=0.0).reshape(6, size, size, 3)
+
+            def build() -> np.ndarray:
+                dirs = cube_face_directions(size)
+                rgb = np.asarray(self.environment.radiance(dirs.reshape(-1, 3), key), dtype=np.float64)
+                return np.nan_to_num(np.maximum(rgb, 0.0), nan=0.0, posinf=0.0).reshape(6, size, size, 3)
+
+            rgb = self._cached(f"cube|{size}|{key!r}", build)
             texture = self.ctx.texture_cube((size, size), 3, rgb.astype(np.float32).tobytes(), dtype="f4")
             texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
             self._cubes[key] = texture
@@ -247,11 +251,27 @@ class EnvironmentGPU:
         reference evaluator uses), :data:`IRRADIANCE_CUBE_SIZE` texels a face."""
         if self._irradiance is None:
             size = IRRADIANCE_CUBE_SIZE
-            rgb = np.asarray(self.environment.irradiance(cube_face_directions(size).reshape(-1, 3)), dtype=np.float32)
-            rgb = np.nan_to_num(np.maximum(rgb, 0.0), nan=0.0, posinf=0.0)
+
+            def build() -> np.ndarray:
+                rgb = np.asarray(self.environment.irradiance(cube_face_directions(size).reshape(-1, 3)), dtype=np.float32)
+                return np.nan_to_num(np.maximum(rgb, 0.0), nan=0.0, posinf=0.0)
+
+            rgb = self._cached(f"irradiance-cube|{size}", build)
             self._irradiance = self.ctx.texture_cube((size, size), 3, rgb.tobytes(), dtype="f4")
             self._irradiance.filter = (moderngl.LINEAR, moderngl.LINEAR)
         return self._irradiance
+
+    def _cached(self, what: str, build) -> np.ndarray:
+        """``build()`` (float32 texels) from the disk cache of what depends on the map alone
+        (:func:`server.paint.environment.disk_cached`: a first frame under an environment spent
+        0.85 s building its cubes on the loaded 2-core machine, issue 16); environments that are
+        not :class:`~server.paint.environment.Environment` (tests' stand-ins) build each time."""
+        digest = getattr(self.environment, "digest", None)
+        if not isinstance(digest, str):
+            return np.asarray(build(), np.float32)
+        from server.paint.environment import disk_cached
+
+        return disk_cached(what, digest, __name__, build)
 
     def release(self) -> None:
         for texture in self._cubes.values():
