@@ -91,6 +91,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--server-arg", action="append", default=[], help="extra flag for 'serve' (repeatable)")
     p.add_argument("--query", default="", help="the page address's query, e.g. 'reproject=0' (default: none)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    p.add_argument("--trace", type=Path, default=None,
+                   help="keep the server's frame trace (server/stream/trace.py, JSON lines) of the last window here")
     p.add_argument("--reproject", action="store_true",
                    help="instead: the page's reprojection (server/bench/reproject.py): input-to-photon latency with it "
                         "off and on, with and without --link-delay-ms, and its error against the true frame")
@@ -233,7 +235,28 @@ def _drag(page, box: dict, seconds: float, hz: float, index: int, trace_path: Pa
     }
 
 
-def _switch(page, action, what: str) -> dict:
+def _gl_log(trace_path: Path | None, origin: float, t0: float, t1: float) -> list:
+    """What the GL thread did from page time ``t0`` to ``t1`` (ms): (what, ms after t0 it began,
+    its ms), from the frame trace: session frames ('frame <tier>') and other tasks (swatches are
+    'background')."""
+    if trace_path is None or not trace_path.exists():
+        return []
+    from server.stream.trace import read_trace
+
+    out = []
+    for e in read_trace(trace_path):
+        if e["kind"] == "frame":
+            what, start, end = f"frame {e['tier']}", e["claim_ms"], e["render_end_ms"]
+        elif e["kind"] == "task":
+            what, start, end = e["what"], e["start_ms"], e["end_ms"]
+        else:
+            continue
+        if end - origin >= t0 and start - origin <= t1:
+            out.append((what, round(start - origin - t0), round(end - start)))
+    return sorted(out, key=lambda x: x[1])
+
+
+def _switch(page, action, what: str, trace_path: Path | None = None) -> dict:
     """``action(page)`` changes the state; the time to the still frame of the new state."""
     _wait(page, STILL_CURRENT)
     _records(page)
@@ -249,6 +272,10 @@ def _switch(page, action, what: str) -> dict:
         "first_frame_ms": (rec["frames"][0]["t"] - t0) if rec["frames"] else None,
         "pending_frames": len(pending),
         "frames": len(rec["frames"]),
+        # each frame up to the still: tier, its render ms (header), when the page drew it (ms after the click)
+        "frame_log": [(f["tier"], round(f["render_ms"], 1), round(f["t"] - t0, 1)) for f in rec["frames"]
+                      if not stills or f["t"] <= stills[0]["t"]],
+        "gl_log": _gl_log(trace_path, rec["origin"], t0, stills[0]["t"]) if stills else [],
     }
 
 
@@ -294,6 +321,7 @@ def run_config(browser, width: int, height: int, dpr: float, args) -> dict:
         caches = tempfile.mkdtemp(prefix="clearcoat-page-caches-")
         os.environ["CLEARCOAT_CACHE_DIR"] = str(Path(caches) / "textures")
         os.environ["CLEARCOAT_LOD_CACHE_DIR"] = str(Path(caches) / "lod")
+        os.environ["CLEARCOAT_STAGE_CACHE_DIR"] = str(Path(caches) / "stage")  # floor bakes, environment arrays
     trace_dir = tempfile.mkdtemp(prefix="clearcoat-page-trace-")
     trace_path = Path(trace_dir) / "frames.jsonl"
     os.environ["CLEARCOAT_FRAME_TRACE_PATH"] = str(trace_path)
@@ -309,8 +337,9 @@ def run_config(browser, width: int, height: int, dpr: float, args) -> dict:
         context, page, first_cold, still_cold = _open(browser, server.http + "/" + (f"?{args.query}" if args.query else ""), width, height, dpr)
         box = page.evaluate(INSTRUMENT)
         drags = [_drag(page, box, args.drag_s, args.hz, k, trace_path) for k in range(1, DRAGS + 1)]
-        switches = [_switch(page, _pick_other_paint, "paint"), _switch(page, _other_environment, "environment"),
-                    _switch(page, _light_preset, "light preset")]  # fmt: skip
+        switches = [_switch(page, _pick_other_paint, "paint", trace_path),
+                    _switch(page, _other_environment, "environment", trace_path),
+                    _switch(page, _light_preset, "light preset", trace_path)]  # fmt: skip
         context.close()
         context, page, first_warm, still_warm = _open(browser, server.http + "/" + (f"?{args.query}" if args.query else ""), width, height, dpr)
         context.close()
@@ -319,6 +348,8 @@ def run_config(browser, width: int, height: int, dpr: float, args) -> dict:
         server.stop()
         if caches:
             shutil.rmtree(caches, ignore_errors=True)
+        if args.trace is not None and trace_path.exists():
+            shutil.copyfile(trace_path, args.trace)
         shutil.rmtree(trace_dir, ignore_errors=True)
     by_index = {d["drag"]: d for d in drags}
     first, fifth = by_index[1]["fps"], by_index[DRAGS]["fps"]
@@ -397,7 +428,8 @@ def run(args: argparse.Namespace) -> int:
                         print("    up->still ms: " + ", ".join(f"{k.removesuffix('_ms')} {v:.0f}" if isinstance(v, float) else f"{k} {v}"
                                                          for k, v in b.items()))  # fmt: skip
                 for s in r["switches"]:
-                    print(f"  {s['switch']} -> still {fmt(s['to_still_ms'])} ms ({s['pending_frames']} pending frames)")
+                    print(f"  {s['switch']} -> still {fmt(s['to_still_ms'])} ms ({s['pending_frames']} pending frames; "
+                          f"tier, render ms, drawn at ms: {s['frame_log']}; GL thread: {s['gl_log']})")
         finally:
             browser.close()
     report = {

@@ -298,6 +298,7 @@ class GLThread:
                     break
                 now = time.monotonic()
                 task: Callable[[], None] | None = None
+                what = "call"  # what the task is, for the frame trace
                 job = session = None
                 due = None
                 if self._calls and (self._prefer_calls or not self._sessions):
@@ -307,6 +308,7 @@ class GLThread:
                     job, session, due = self._next_session_frame(now)
                     if job is not None:
                         task = lambda job=job, session=session: self._render_frame(job, session)  # noqa: E731
+                        what = "frame"
                     elif self._calls:
                         fn, future = self._calls.popleft()
                         task = lambda fn=fn, future=future: self._run_call(fn, future)  # noqa: E731
@@ -316,27 +318,34 @@ class GLThread:
                 # 0.5 fps with 5.8 s gaps while the other environments were built)
                 warm_now = self.warmup.waiting and not (self.warmup.past_ready and self._sessions)
                 if task is None and warm_now and not self._stopping:
-                    task = self._warm_step
+                    task, what = self._warm_step, "warm-up"
                 if task is None and self._to_prepare is not None and self._renderer is not None:
-                    task = self._prepare
+                    task, what = self._prepare, "prepare"
                 if task is None and self._background:
                     quiet_at = max((s.last_input for s in self._sessions), default=0.0) + BACKGROUND_QUIET_S
                     if now >= quiet_at:
                         fn, future = self._background.popleft()
                         task = lambda fn=fn, future=future: self._run_call(fn, future)  # noqa: E731
+                        what = "background"
                     else:  # a session had input just now: its next frame must not wait behind a swatch
                         due = quiet_at if due is None else min(due, quiet_at)
                 if task is None:
                     idle_release = self.settings.renderer_idle_release_s
                     if self._renderer is not None and not self._sessions and now - self._last_used > idle_release:
                         task = self._release_renderer  # outside the lock: stopping a render process takes a while
+                        what = "release"
                 if task is None:
                     timeout = idle_release if self._renderer is not None else None
                     if due is not None:
                         timeout = max(0.0, due - now) if timeout is None else min(timeout, max(0.0, due - now))
                     self._cond.wait(timeout)
                     continue
-            task()
+            if self.trace.enabled and what != "frame":  # frames are traced with their timings when sent
+                start_ms = now_ms()
+                task()
+                self.trace.event("task", what=what, start_ms=start_ms, end_ms=now_ms())
+            else:
+                task()
         self._release_renderer()
         for _, future in [*self._calls, *self._background]:
             future.cancel()
