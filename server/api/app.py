@@ -142,8 +142,9 @@ def create_app(
         settings.max_sessions, settings.session_idle_timeout_s, SessionStore(catalog.db), settings.resolved_node_name(),
         settings.session_lease_s, on_change=sessions_changed, on_drop=dropped, on_restore=gl.add_session,
     )  # fmt: skip
+    swatches = SwatchCache(gl, settings.swatch_size_px, baker, settings.resolved_cache_dir() / "swatches")
     services = Services(
-        settings, catalog, assets, sessions, gl, metrics, SwatchCache(gl, settings.swatch_size_px, baker), UserStore(catalog),
+        settings, catalog, assets, sessions, gl, metrics, swatches, UserStore(catalog),
         workers=workers, stills=stills, still_encoder=still_encoder, baker=baker,
     )  # fmt: skip
 
