@@ -8,7 +8,7 @@ flakes differ); over the fully painted pixels, its mean (1: the flakes keep the 
 deviation (the sparkle's contrast) and 99th percentile, for the lights evaluated per pixel
 ('explicit', the product), at the vertices ('vertex': flakes follow the key light) and for the key
 light alone. `bench sparkle` images one light at a time, so it cannot see what a mode that
-follows the key light loses: the other lights' glints (docs/page-speed.md sec. 10).
+follows the key light loses: the other lights' glints (docs/page-speed.md sec. 11).
 """
 
 from __future__ import annotations

@@ -62,6 +62,7 @@ from server.stream.baker import PaintBaker
 from server.stream.render_process import WorkerDied
 from server.stream.scale import InteractiveScale
 from server.stream.sessions import FrameJob, Session
+from server.stream.trace import FrameTrace, now_ms
 
 log = logging.getLogger(__name__)
 
@@ -162,6 +163,8 @@ class GLThread:
         self._to_prepare: SceneState | None = None
         self.renderer_error: str | None = None
         self._last_used = time.monotonic()
+        #: per-frame timings (``Settings.frame_trace_path``; off by default)
+        self.trace = FrameTrace(settings.frame_trace_path)
         self._encoders = ThreadPoolExecutor(settings.encoder_threads, thread_name_prefix="clearcoat-encode")
         self._thread = threading.Thread(target=self._run, name="clearcoat-gl", daemon=True)
 
@@ -295,6 +298,7 @@ class GLThread:
                     break
                 now = time.monotonic()
                 task: Callable[[], None] | None = None
+                what = "call"  # what the task is, for the frame trace
                 job = session = None
                 due = None
                 if self._calls and (self._prefer_calls or not self._sessions):
@@ -304,6 +308,7 @@ class GLThread:
                     job, session, due = self._next_session_frame(now)
                     if job is not None:
                         task = lambda job=job, session=session: self._render_frame(job, session)  # noqa: E731
+                        what = "frame"
                     elif self._calls:
                         fn, future = self._calls.popleft()
                         task = lambda fn=fn, future=future: self._run_call(fn, future)  # noqa: E731
@@ -313,27 +318,34 @@ class GLThread:
                 # 0.5 fps with 5.8 s gaps while the other environments were built)
                 warm_now = self.warmup.waiting and not (self.warmup.past_ready and self._sessions)
                 if task is None and warm_now and not self._stopping:
-                    task = self._warm_step
+                    task, what = self._warm_step, "warm-up"
                 if task is None and self._to_prepare is not None and self._renderer is not None:
-                    task = self._prepare
+                    task, what = self._prepare, "prepare"
                 if task is None and self._background:
                     quiet_at = max((s.last_input for s in self._sessions), default=0.0) + BACKGROUND_QUIET_S
                     if now >= quiet_at:
                         fn, future = self._background.popleft()
                         task = lambda fn=fn, future=future: self._run_call(fn, future)  # noqa: E731
+                        what = "background"
                     else:  # a session had input just now: its next frame must not wait behind a swatch
                         due = quiet_at if due is None else min(due, quiet_at)
                 if task is None:
                     idle_release = self.settings.renderer_idle_release_s
                     if self._renderer is not None and not self._sessions and now - self._last_used > idle_release:
                         task = self._release_renderer  # outside the lock: stopping a render process takes a while
+                        what = "release"
                 if task is None:
                     timeout = idle_release if self._renderer is not None else None
                     if due is not None:
                         timeout = max(0.0, due - now) if timeout is None else min(timeout, max(0.0, due - now))
                     self._cond.wait(timeout)
                     continue
-            task()
+            if self.trace.enabled and what != "frame":  # frames are traced with their timings when sent
+                start_ms = now_ms()
+                task()
+                self.trace.event("task", what=what, start_ms=start_ms, end_ms=now_ms())
+            else:
+                task()
         self._release_renderer()
         for _, future in [*self._calls, *self._background]:
             future.cancel()
@@ -466,6 +478,7 @@ class GLThread:
         return float(max(session.interactive_scale.factor, floor))
 
     def _render_frame(self, job: FrameJob, session: Session) -> None:
+        claim_ms = now_ms()
         try:
             state = self._resolve(job.state)
             stand_in = self._stand_in(state, session)
@@ -485,12 +498,15 @@ class GLThread:
             job.sink.deliver(json.dumps({"type": "error", "field": "(render)", "reason": public_reason(exc)}))
             return
         session.shown_paints = list(rendered.paints)
-        self._encoders.submit(self._encode_and_send, job, session, rgb, render_s, stand_in is not None, depth_block)
+        times = {"claim_ms": claim_ms, "render_end_ms": now_ms()} if self.trace.enabled else None
+        self._encoders.submit(self._encode_and_send, job, session, rgb, render_s, stand_in is not None, depth_block, times)
         self._to_prepare = state if job.tier == "still" and stand_in is None else None
 
     def _encode_and_send(self, job: FrameJob, session: Session, rgb: np.ndarray, render_s: float,
-                         pending: bool = False, depth: DepthBlock | None = None) -> None:
+                         pending: bool = False, depth: DepthBlock | None = None,
+                         times: dict[str, float] | None = None) -> None:
         try:
+            encode_start_ms = now_ms()
             quality = self.settings.frame_quality_still if job.tier == "still" else self.settings.frame_quality_interactive
             t0 = time.perf_counter()
             jpeg = encode_jpeg(rgb, quality, subsampling="444" if job.tier == "still" else "420")
@@ -505,6 +521,12 @@ class GLThread:
             if job.sink.deliver(message):
                 self.metrics.frames.labels(job.tier).inc()
                 self.metrics.frame_bytes.observe(len(message))
+                if times is not None:
+                    self.trace.event("frame", session=job.session_id, frame_id=job.frame_id, tier=job.tier,
+                                     version=job.state_version, seq=job.client_seq, **times,
+                                     encode_start_ms=encode_start_ms, sent_ms=header.server_time_ms,
+                                     render_ms=render_s * 1e3, encode_ms=encode_s * 1e3, bytes=len(message),
+                                     width=rgb.shape[1], height=rgb.shape[0])  # fmt: skip
             else:
                 self.metrics.dropped_frames.inc()
         except Exception:
