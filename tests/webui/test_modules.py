@@ -205,3 +205,25 @@ def test_an_upload_is_offered_the_next_free_id(module_page):
     )
     # ids are 1-64 of a-z, 0-9, '-', '_' (server/api/assets.py ASSET_ID); a suffixed one stays within 64
     assert ids == ["toycar", "toycar-2", "toycar-3", "upload", "my-studio-2k-", "a" * 60 + "-2"]
+
+
+def test_the_end_of_an_interaction_is_sent_at_once(module_page):
+    """A change with interacting true waits for the next animation frame (latest wins); the
+    release (interacting true -> false) leaves in the same task, so the still starts sooner."""
+    sent = module_page.evaluate(
+        """async () => {
+             const { stream, store } = window.clearcoat;
+             await new Promise((r) => { const t = () => (stream.ws && stream.ws.readyState === 1 ? r() : setTimeout(t, 20)); t(); });
+             const sends = []; const wsSend = stream.wsSend.bind(stream);
+             stream.wsSend = (text) => { sends.push(JSON.parse(text)); wsSend(text); };
+             store.update({ interacting: true });
+             const during = sends.length;  // queued for the animation frame
+             await new Promise((r) => requestAnimationFrame(() => setTimeout(r, 0)));
+             const afterFrame = sends.length;
+             store.update({ interacting: false });
+             const atOnce = sends.length;
+             stream.wsSend = wsSend;
+             return { during, afterFrame, atOnce, last: sends[sends.length - 1].state.interacting };
+           }"""
+    )
+    assert sent == {"during": 0, "afterFrame": 1, "atOnce": 2, "last": False}

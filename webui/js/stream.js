@@ -47,7 +47,12 @@ export class StreamClient {
     this.lastShownId = -1;
     this.frameCounter = 0;
     this.stopped = false;
-    store.subscribe(() => this.scheduleSend());
+    store.subscribe((state, changed) => {
+      // the end of an interaction (pointer up) goes out at once: the server starts the still on
+      // it, and waiting for the next animation frame only delays that (issue 16, up->still)
+      if (changed?.includes('interacting') && !state.interacting) this.sendNow();
+      else this.scheduleSend();
+    });
   }
 
   async start() {
