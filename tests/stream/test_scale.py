@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 import pytest
 
 from server.scene import SceneState, Viewport
@@ -15,6 +14,7 @@ from server.stream.metrics import Metrics
 from server.stream.scale import InteractiveScale
 from server.stream.scheduler import GLThread
 from server.stream.sessions import Session
+from tests.stream.fakes import TimedRenderer
 
 
 def _run(scale: InteractiveScale, ms_at_full: float, frames: int = 60) -> list[float]:
@@ -57,32 +57,11 @@ class _Sink:
         return True
 
 
-class _SlowRenderer:
-    """50 ms a frame whatever its size: slower than the 20 ms target."""
-
-    def __init__(self):
-        self.dprs: list[tuple[str, float]] = []
-
-    def render(self, state, quality=None):
-        time.sleep(0.05)
-        self.dprs.append((quality, state.viewport.device_pixel_ratio))
-        return np.zeros((4, 4, 3), np.uint8)
-
-    def prepare(self, state):
-        pass
-
-    def release_paints(self, paint_ids=None):
-        pass
-
-    def release(self):
-        pass
-
-
 def test_the_scheduler_renders_slow_sessions_smaller_and_stills_at_full_size():
     settings = Settings.model_construct(still_delay_ms=0.0, max_frames_in_flight=64, encoder_threads=1,
                                         renderer_idle_release_s=600.0, interactive_frame_ms=20.0,
                                         interactive_scale_min=0.25, interactive_scale=0.5)  # fmt: skip
-    renderer = _SlowRenderer()
+    renderer = TimedRenderer(0.05, lambda state: state.viewport.device_pixel_ratio)  # slower than the 20 ms target
     gl = GLThread(settings, Metrics(), lambda: renderer)
     state = SceneState(viewport=Viewport(width_px=1280, height_px=720, device_pixel_ratio=2.0), interacting=True)
     session = Session("s", state)
@@ -94,16 +73,16 @@ def test_the_scheduler_renders_slow_sessions_smaller_and_stills_at_full_size():
             session.apply({"camera": {"azimuth_deg": 40.0 + i}})
             gl.wake()
             deadline = time.monotonic() + 5
-            while len(renderer.dprs) <= i and time.monotonic() < deadline:
+            while len(renderer.frames) <= i and time.monotonic() < deadline:
                 time.sleep(0.005)
         session.apply({"interacting": False})
         gl.wake()
         deadline = time.monotonic() + 5
-        while not any(q == "still" for q, _ in renderer.dprs) and time.monotonic() < deadline:
+        while not any(q == "still" for q, _ in renderer.frames) and time.monotonic() < deadline:
             time.sleep(0.01)
     finally:
         gl.stop()
-    interactive = [dpr for q, dpr in renderer.dprs if q == "interactive"]
+    interactive = [dpr for q, dpr in renderer.frames if q == "interactive"]
     assert interactive[0] == 2.0 and interactive[-1] < 2.0 * 0.8, interactive
     assert min(interactive) >= 2.0 * 0.5 - 1e-9  # interactive_scale_min / interactive_scale
-    assert [dpr for q, dpr in renderer.dprs if q == "still"] == [2.0]
+    assert [dpr for q, dpr in renderer.frames if q == "still"] == [2.0]

@@ -5,7 +5,6 @@ from __future__ import annotations
 import struct
 import time
 
-import numpy as np
 
 from server.scene import SceneState
 from server.settings import Settings
@@ -13,27 +12,7 @@ from server.stream.metrics import Metrics
 from server.stream.scheduler import GLThread
 from server.stream.sessions import Session
 from server.stream.trace import read_trace
-
-
-class _Renderer:
-    """30 ms a frame; records (tier, azimuth) of every frame."""
-
-    def __init__(self):
-        self.frames: list[tuple[str, float]] = []
-
-    def render(self, state, quality=None):
-        time.sleep(0.03)
-        self.frames.append((quality, state.camera.azimuth_deg))
-        return np.zeros((4, 4, 3), np.uint8)
-
-    def prepare(self, state):
-        pass
-
-    def release_paints(self, paint_ids=None):
-        pass
-
-    def release(self):
-        pass
+from tests.stream.fakes import TimedRenderer
 
 
 class _AckingSink:
@@ -59,8 +38,8 @@ def _wait(predicate, timeout_s: float = 5.0) -> bool:
     return False
 
 
-def _drag_then_release(settings: Settings) -> tuple[_Renderer, int]:
-    renderer = _Renderer()
+def _drag_then_release(settings: Settings) -> tuple[TimedRenderer, int]:
+    renderer = TimedRenderer(0.03, lambda state: state.camera.azimuth_deg)  # 30 ms a frame
     gl = GLThread(settings, Metrics(), lambda: renderer)
     session = Session("s", SceneState())
     sink = _AckingSink()
