@@ -271,8 +271,8 @@ class EnvironmentGPU:
                 # the blur is read once, for this upload: not kept (6 MiB a paint's DOI, issue 16);
                 # other environments (tests' uniform ones) have radiance(directions, blur_rad) only
                 keep = {"keep": False} if isinstance(self.environment, Environment) else {}
-                rgb = np.asarray(self.environment.radiance(dirs.reshape(-1, 3), key, **keep), dtype=np.float64)
-                return np.nan_to_num(np.maximum(rgb, 0.0), nan=0.0, posinf=0.0).reshape(6, size, size, 3)
+                rgb = self.environment.radiance(dirs.reshape(-1, 3), key, **keep)
+                return np.asarray(rgb, np.float32).reshape(6, size, size, 3)  # env_cube_texture cleans it
 
             texture = self._cubes[key] = env_cube_texture(self.ctx, size, self._cached(f"cube|{size}|{key!r}", build))
         return texture
@@ -284,8 +284,7 @@ class EnvironmentGPU:
             size = IRRADIANCE_CUBE_SIZE
 
             def build() -> np.ndarray:
-                rgb = np.asarray(self.environment.irradiance(cube_face_directions(size).reshape(-1, 3)), dtype=np.float32)
-                return np.nan_to_num(np.maximum(rgb, 0.0), nan=0.0, posinf=0.0)
+                return np.asarray(self.environment.irradiance(cube_face_directions(size).reshape(-1, 3)), np.float32)
 
             self._irradiance = env_cube_texture(self.ctx, size, self._cached(f"irradiance-cube|{size}", build))
         return self._irradiance
