@@ -18,6 +18,23 @@ import statistics
 import numpy as np
 
 
+def gradient_packed(codes: np.ndarray) -> bytes:
+    """A lossless alternative measured against encoding 2 (docs/page-speed.md sec. 11): each code
+    less its gradient prediction (left + up - up-left, 0 outside), the residuals zig-zag coded to
+    u16, as two byte planes, zlib at the server's level. Its data only (no header)."""
+    import zlib
+
+    from server.stream.frames import DEPTH_ZLIB_LEVEL
+
+    c = codes.astype(np.int32)
+    left, up, up_left = np.zeros_like(c), np.zeros_like(c), np.zeros_like(c)
+    left[:, 1:], up[1:, :], up_left[1:, 1:] = c[:, :-1], c[:-1, :], c[:-1, :-1]
+    residual = c - (left + up - up_left)
+    zigzag = (((residual << 1) ^ (residual >> 31)) & 0xFFFF).astype("<u2")
+    planes = zigzag.view(np.uint8).reshape(-1, 2).T
+    return zlib.compress(np.ascontiguousarray(planes).tobytes(), DEPTH_ZLIB_LEVEL)
+
+
 def main() -> int:
     from server.render.renderer import Renderer
     from server.scene import SceneState
@@ -27,7 +44,8 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=24, help="azimuths round the car")
     args = parser.parse_args()
     renderer = Renderer()
-    sizes: dict[str, list[int]] = {"encoding 1 (zlib)": [], "encoding 2 (row deltas, planes, zlib)": [], "jpeg": []}
+    sizes: dict[str, list[int]] = {"encoding 1 (zlib)": [], "encoding 2 (row deltas, planes, zlib)": [],
+                                   "gradient predictor, zig-zag, planes, zlib (not sent)": [], "jpeg": []}
     try:
         base = SceneState(interacting=True)
         for azimuth in np.linspace(0.0, 360.0, args.steps, endpoint=False):
@@ -38,14 +56,15 @@ def main() -> int:
                 packed = block.pack(encoding)
                 assert np.array_equal(unpack_depth(packed).codes, block.codes)
                 sizes[key].append(len(packed))
+            sizes["gradient predictor, zig-zag, planes, zlib (not sent)"].append(len(gradient_packed(block.codes)))
             sizes["jpeg"].append(len(encode_jpeg(rgb, 70, "420")))
         print(f"{args.steps} interactive frames of the default state round the car, {block.width} x {block.height} "
               f"depth samples (stride {block.stride}) of {block.frame_width} x {block.frame_height}")
         for key, values in sizes.items():
             print(f"{key:40s} median {statistics.median(values) / 1024:6.1f} KiB  "
                   f"min {min(values) / 1024:5.1f}  max {max(values) / 1024:5.1f}")
-        one, two = (statistics.median(v) for v in list(sizes.values())[:2])
-        print(f"encoding 2 / encoding 1: {two / one:.3f} (median bytes)")
+        one, two, three = (statistics.median(v) for v in list(sizes.values())[:3])
+        print(f"encoding 2 / encoding 1: {two / one:.3f}; the gradient predictor / encoding 2: {three / two:.3f} (median bytes)")
     finally:
         renderer.release()
     return 0
